@@ -1,0 +1,1 @@
+"""Wingman's processes: one package per role (``services.<role>``)."""
