@@ -1,0 +1,31 @@
+# The two commands a new user needs: `make demo` and `make test`.
+# Both create .venv and install what they need on first use.
+
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+ARGS   ?=
+
+.PHONY: demo test lint bench clean
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev]'
+	touch $@
+
+## demo: the simulated fleet, end to end (Ctrl-C to stop; ARGS=--headless-for=30s to bound it)
+demo: $(VENV)/.installed
+	$(VENV)/bin/wingman demo $(ARGS)
+
+## test: lint, then every test, two at a time
+test: $(VENV)/.installed
+	$(PY) -m ruff check .
+	$(PY) -m pytest -n 2 -q $(ARGS)
+
+## bench: every benchmark; results go to docs/benchmarks.md
+bench: $(VENV)/.installed
+	$(PY) -m bench $(ARGS)
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

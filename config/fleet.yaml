@@ -1,0 +1,41 @@
+# The default fleet: three simulated AR.Drones and a hand-held pointer.
+# Every field is documented in shared/fleet.py; `wingman` validates this file
+# at start-up and names the line of any mistake.
+
+zenoh:
+  mode: client
+  connect: [tcp/127.0.0.1:7447]
+  router_listen: [tcp/127.0.0.1:7447]
+  prefix: wingman
+
+drones:
+  - id: d1
+    address: 127.0.1.1
+    marker_span_m: 0.5
+    segment_axis: "+y"
+    start: {position: [0.0, 2.0, 0.0], yaw_deg: -90}
+  - id: d2
+    address: 127.0.1.2
+    marker_span_m: 0.5
+    segment_axis: "+y"
+    start: {position: [0.0, 4.0, 0.0], yaw_deg: -90}
+  - id: d3
+    address: 127.0.1.3
+    marker_span_m: 0.5
+    segment_axis: "+y"
+    start: {position: [0.0, 6.0, 0.0], yaw_deg: -90}
+
+bodies:
+  - id: pointer
+    marker_span_m: 0.5
+    segment_axis: "+x"
+    start: {position: [0.0, 0.0, 1.0], yaw_deg: 0}
+
+control:
+  control_rate_hz: 30
+  position_tolerance_m: 0.1
+  yaw_tolerance_deg: 3.0
+  stale_after_ms: 200
+  land_after_s: 5
+  min_separation_m: 0.5
+  max_chain_depth: 8

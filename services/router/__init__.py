@@ -1,0 +1,1 @@
+"""``wingman router``: a Zenoh router, as a Python session in router mode."""

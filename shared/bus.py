@@ -1,0 +1,297 @@
+"""The Zenoh layer: one session per process, typed messages on keys.
+
+Every process opens its session the same way::
+
+    parser = argparse.ArgumentParser()
+    add_zenoh_arguments(parser)
+    args = parser.parse_args()
+    with Bus(zenoh_options(args, fleet)) as bus:
+        bus.subscribe(bus.keys.body_pose("d1"), BodyPose, on_pose)
+        ...
+
+The session is owned by the ``with`` block: leaving it closes the session, which
+also stops the callback threads that would otherwise keep the process alive.
+Messages are pydantic models sent as JSON (``application/json``). A payload that
+does not validate is counted, logged once per key, and dropped; it never raises
+into a callback thread.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import threading
+from collections import Counter
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Generic, Literal, TypeVar
+
+import zenoh
+from pydantic import BaseModel, ValidationError
+
+from shared.keys import DEFAULT_PREFIX, Keys
+
+log = logging.getLogger(__name__)
+
+M = TypeVar("M", bound=BaseModel)
+Mode = Literal["client", "peer", "router"]
+JSON = zenoh.Encoding.APPLICATION_JSON
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+
+ENV_CONNECT = "WINGMAN_ZENOH_CONNECT"
+ENV_LISTEN = "WINGMAN_ZENOH_LISTEN"
+ENV_MODE = "WINGMAN_ZENOH_MODE"
+ENV_CONFIG = "WINGMAN_ZENOH_CONFIG"
+ENV_PREFIX = "WINGMAN_PREFIX"
+
+
+@dataclass(frozen=True)
+class ZenohOptions:
+    """How a process joins the Zenoh network."""
+
+    mode: Mode = "client"
+    connect: tuple[str, ...] = (DEFAULT_ENDPOINT,)
+    listen: tuple[str, ...] = ()
+    multicast_scouting: bool = False
+    prefix: str = DEFAULT_PREFIX
+    config_file: Path | None = None
+
+    def to_config(self) -> zenoh.Config:
+        """The zenoh.Config these options describe (a json5 file, if given, is the base)."""
+        conf = zenoh.Config.from_file(str(self.config_file)) if self.config_file else zenoh.Config()
+        conf.insert_json5("mode", json.dumps(self.mode))
+        conf.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+        conf.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+        conf.insert_json5("scouting/multicast/enabled", json.dumps(self.multicast_scouting))
+        return conf
+
+
+def add_zenoh_arguments(parser: argparse.ArgumentParser) -> None:
+    """The Zenoh options every process accepts."""
+    group = parser.add_argument_group("zenoh")
+    group.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help=f"endpoint to connect to, repeatable (env {ENV_CONNECT}, comma-separated; "
+        f"default {DEFAULT_ENDPOINT})",
+    )
+    group.add_argument(
+        "--listen",
+        action="append",
+        metavar="ENDPOINT",
+        help=f"endpoint to listen on, repeatable (env {ENV_LISTEN})",
+    )
+    group.add_argument(
+        "--mode", choices=["client", "peer", "router"], help=f"session mode (env {ENV_MODE})"
+    )
+    group.add_argument(
+        "--zenoh-config",
+        type=Path,
+        metavar="FILE",
+        help=f"a zenoh json5 config to start from, e.g. for TLS or ACL (env {ENV_CONFIG})",
+    )
+    group.add_argument(
+        "--prefix", help=f"key prefix, so fleets can share a network (env {ENV_PREFIX})"
+    )
+    group.add_argument(
+        "--multicast-scouting",
+        action="store_true",
+        default=None,
+        help="turn multicast scouting on (off by default)",
+    )
+
+
+def _env_list(name: str) -> tuple[str, ...] | None:
+    value = os.environ.get(name)
+    if value is None:
+        return None
+    return tuple(item.strip() for item in value.split(",") if item.strip())
+
+
+def zenoh_options(
+    args: argparse.Namespace | None = None,
+    fleet_zenoh: object | None = None,
+    *,
+    default_mode: Mode = "client",
+) -> ZenohOptions:
+    """Options from, in order of precedence: the command line, the environment,
+    the fleet file's ``zenoh`` section (any object with ``connect``, ``listen``,
+    ``mode``, ``prefix`` attributes), and the defaults.
+    """
+
+    def pick(cli: object, env: object, fleet_attr: str, default: object) -> object:
+        if cli is not None:
+            return cli
+        if env is not None:
+            return env
+        value = getattr(fleet_zenoh, fleet_attr, None) if fleet_zenoh is not None else None
+        return default if value is None else value
+
+    cli = vars(args) if args is not None else {}
+    connect = pick(cli.get("connect"), _env_list(ENV_CONNECT), "connect", (DEFAULT_ENDPOINT,))
+    listen = pick(cli.get("listen"), _env_list(ENV_LISTEN), "listen", ())
+    mode = pick(cli.get("mode"), os.environ.get(ENV_MODE), "mode", default_mode)
+    prefix = pick(cli.get("prefix"), os.environ.get(ENV_PREFIX), "prefix", DEFAULT_PREFIX)
+    config_file = pick(cli.get("zenoh_config"), os.environ.get(ENV_CONFIG), "config_file", None)
+    scouting = pick(cli.get("multicast_scouting"), None, "multicast_scouting", False)
+    return ZenohOptions(
+        mode=mode,  # type: ignore[arg-type]
+        connect=tuple(connect),  # type: ignore[arg-type]
+        listen=tuple(listen),  # type: ignore[arg-type]
+        multicast_scouting=bool(scouting),
+        prefix=str(prefix),
+        config_file=Path(config_file) if config_file else None,  # type: ignore[arg-type]
+    )
+
+
+class Publisher(Generic[M]):
+    """Puts models of one type on one key."""
+
+    def __init__(self, publisher: zenoh.Publisher) -> None:
+        self._publisher = publisher
+
+    def put(self, message: M) -> None:
+        """Serialise and send ``message``."""
+        self._publisher.put(message.model_dump_json().encode(), encoding=JSON)
+
+
+@dataclass
+class DropCounter:
+    """Malformed payloads per key; each key is logged once at WARNING."""
+
+    counts: Counter[str] = field(default_factory=Counter)
+    _lock: threading.Lock = field(default_factory=threading.Lock)
+
+    def drop(self, key: str, reason: str) -> None:
+        with self._lock:
+            self.counts[key] += 1
+            first = self.counts[key] == 1
+        if first:
+            log.warning("dropping malformed payload on %s: %s", key, reason)
+        else:
+            log.debug("dropping malformed payload on %s: %s", key, reason)
+
+    def total(self) -> int:
+        with self._lock:
+            return sum(self.counts.values())
+
+
+def decode(model: type[M], payload: bytes) -> M:
+    """Validate one JSON payload as ``model`` (raises pydantic's ValidationError)."""
+    return model.model_validate_json(payload)
+
+
+class Bus:
+    """One process's Zenoh session, with typed publish and subscribe.
+
+    Use it as a context manager; the session closes when the block ends.
+    """
+
+    def __init__(self, options: ZenohOptions) -> None:
+        self.options = options
+        self.keys = Keys(options.prefix)
+        self.dropped = DropCounter()
+        self._session: zenoh.Session | None = None
+        self._entities: list[object] = []
+
+    def __enter__(self) -> Bus:
+        self._session = zenoh.open(self.options.to_config())
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Undeclare everything and close the session (idempotent)."""
+        session, self._session = self._session, None
+        self._entities.clear()
+        if session is not None:
+            session.close()
+
+    @property
+    def session(self) -> zenoh.Session:
+        """The open zenoh session."""
+        if self._session is None:
+            raise RuntimeError("the bus is not open; use it in a 'with' block")
+        return self._session
+
+    def publisher(self, key: str, *, express: bool = True) -> Publisher:
+        """A typed publisher on ``key``. ``express`` sends at once, unbatched."""
+        pub = self.session.declare_publisher(key, encoding=JSON, express=express)
+        self._entities.append(pub)
+        return Publisher(pub)
+
+    def put(self, key: str, message: BaseModel) -> None:
+        """Send one message without declaring a publisher."""
+        self.session.put(key, message.model_dump_json().encode(), encoding=JSON)
+
+    def subscribe(
+        self, key: str, model: type[M], callback: Callable[[M], None]
+    ) -> zenoh.Subscriber:
+        """Call ``callback`` with each valid ``model`` on ``key``; drop and count the rest."""
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            key_str = str(sample.key_expr)
+            try:
+                message = decode(model, sample.payload.to_bytes())
+            except ValidationError as err:
+                self.dropped.drop(key_str, _short(err))
+                return
+            try:
+                callback(message)
+            except Exception:
+                log.exception("callback for %s failed", key_str)
+
+        sub = self.session.declare_subscriber(key, on_sample)
+        self._entities.append(sub)
+        return sub
+
+    def alive(self, role: str, ident: str) -> zenoh.LivelinessToken:
+        """Declare this process's liveliness token at ``{prefix}/alive/{role}/{ident}``."""
+        token = self.session.liveliness().declare_token(self.keys.alive(role, ident))
+        self._entities.append(token)
+        return token
+
+    def alive_now(self, key: str = "", timeout_s: float = 1.0) -> list[str]:
+        """Keys of the liveliness tokens alive now under ``key`` (default: all)."""
+        key = key or f"{self.keys.prefix}/alive/**"
+        replies = self.session.liveliness().get(key, timeout=timeout_s)
+        return sorted(str(r.ok.key_expr) for r in replies if r.ok is not None)
+
+    def serve(
+        self, key: str, answer: Callable[[str], Iterable[tuple[str, BaseModel]]]
+    ) -> zenoh.Queryable:
+        """Answer queries on ``key``: ``answer(selector_key)`` yields (key, message) replies."""
+
+        def on_query(query: zenoh.Query) -> None:
+            try:
+                for reply_key, message in answer(str(query.key_expr)):
+                    query.reply(reply_key, message.model_dump_json().encode(), encoding=JSON)
+            except Exception:
+                log.exception("queryable %s failed", key)
+
+        queryable = self.session.declare_queryable(key, on_query)
+        self._entities.append(queryable)
+        return queryable
+
+    def query(self, selector: str, model: type[M], timeout_s: float = 1.0) -> list[M]:
+        """Ask the queryables on ``selector``; malformed replies are dropped and counted."""
+        out: list[M] = []
+        for reply in self.session.get(selector, timeout=timeout_s):
+            if reply.ok is None:
+                continue
+            try:
+                out.append(decode(model, reply.ok.payload.to_bytes()))
+            except ValidationError as err:
+                self.dropped.drop(str(reply.ok.key_expr), _short(err))
+        return out
+
+
+def _short(err: ValidationError) -> str:
+    first = err.errors()[0] if err.errors() else {}
+    loc = ".".join(str(p) for p in first.get("loc", ()))
+    return f"{err.error_count()} error(s), first at '{loc}': {first.get('msg', err)}"

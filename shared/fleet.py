@@ -1,0 +1,231 @@
+"""The fleet file (``config/fleet.yaml``): drones, other bodies, control defaults,
+and the Zenoh endpoints. Every field's description is its documentation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import math
+import os
+from pathlib import Path
+from typing import Annotated, Literal, Self
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+from shared.config_file import load_model
+from shared.keys import DEFAULT_PREFIX
+from shared.models.base import BodyId
+
+SegmentAxis = Literal["+x", "-x", "+y", "-y"]
+Port = Annotated[int, Field(ge=1, le=65535)]
+Length = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+
+#: The fleet file used when none is named: ``config/fleet.yaml`` in the checkout.
+DEFAULT_FLEET_PATH = Path(__file__).resolve().parent.parent / "config" / "fleet.yaml"
+ENV_FLEET = "WINGMAN_FLEET"
+
+
+class Section(BaseModel):
+    """Base of every fleet-file section: unknown keys are errors, floats are finite."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
+
+
+class ZenohSection(Section):
+    """How the processes find each other."""
+
+    mode: Literal["client", "peer"] = Field(
+        default="client", description="session mode of every service (the router is 'router')"
+    )
+    connect: list[str] = Field(
+        default_factory=lambda: ["tcp/127.0.0.1:7447"],
+        description="endpoints the services connect to (their host's router)",
+    )
+    router_listen: list[str] = Field(
+        default_factory=lambda: ["tcp/127.0.0.1:7447"],
+        description="endpoints `wingman router` listens on",
+    )
+    router_connect: list[str] = Field(
+        default_factory=list, description="other hosts' routers this host's router joins"
+    )
+    prefix: str = Field(
+        default=DEFAULT_PREFIX,
+        pattern=r"^[A-Za-z0-9_-]+(/[A-Za-z0-9_-]+)*$",
+        description="key prefix, so that two fleets can share one Zenoh network",
+    )
+
+
+class StartPose(Section):
+    """Where a simulated body starts."""
+
+    position: tuple[float, float, float] = Field(
+        default=(0.0, 0.0, 0.0), description="m, world frame (z up)"
+    )
+    yaw_deg: float = Field(default=0.0, description="deg, CCW from world x")
+
+
+class DroneConfig(Section):
+    """One AR.Drone."""
+
+    id: BodyId = Field(description="the drone's id in keys and the API, e.g. 'd1'")
+    address: str = Field(description="the drone's IPv4 address (its own loopback one in sim)")
+    at_port: Port = Field(default=5556, description="UDP port of AT commands")
+    navdata_port: Port = Field(default=5554, description="UDP port of navdata")
+    rigid_body: str | None = Field(
+        default=None, description="its mocap rigid-body name (default: the id)"
+    )
+    marker_span_m: Length = Field(
+        default=0.5, description="Lq, m: distance between its two formation points q1, q2"
+    )
+    segment_axis: SegmentAxis = Field(
+        default="+y",
+        description="body axis (FLU) along which q1 -> q2 lies; '+y' puts the nose toward a "
+        "master on its left side, as in the paper",
+    )
+    start: StartPose = Field(default_factory=StartPose, description="simulator start pose")
+
+    @field_validator("address")
+    @classmethod
+    def _ipv4(cls, value: str) -> str:
+        try:
+            ipaddress.IPv4Address(value)
+        except ValueError:
+            raise ValueError(f"'{value}' is not an IPv4 address") from None
+        return value
+
+    @property
+    def mocap_name(self) -> str:
+        """The mocap rigid-body name."""
+        return self.rigid_body or self.id
+
+
+class BodyConfig(Section):
+    """A tracked body that is not a drone, e.g. the hand-held pointer."""
+
+    id: BodyId
+    rigid_body: str | None = Field(default=None, description="mocap name (default: the id)")
+    marker_span_m: Length = Field(
+        default=0.5, description="Lp, m: distance between its two formation points O, p"
+    )
+    segment_axis: SegmentAxis = Field(default="+x", description="body axis along which O -> p lies")
+    start: StartPose = Field(default_factory=StartPose, description="simulator start pose")
+
+    @property
+    def mocap_name(self) -> str:
+        """The mocap rigid-body name."""
+        return self.rigid_body or self.id
+
+
+class Geofence(Section):
+    """A box the drones must stay inside, m, world frame."""
+
+    min: tuple[float, float, float]
+    max: tuple[float, float, float]
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Self:
+        if any(lo >= hi for lo, hi in zip(self.min, self.max, strict=True)):
+            raise ValueError(f"geofence min {self.min} must be below max {self.max} on every axis")
+        return self
+
+
+class PaperGainsConfig(Section):
+    """Eq. 8's normalised coefficients kappa."""
+
+    kx: float = Field(default=0.5, ge=0, description="per m, vx = kx * Ux")
+    ky: float = Field(default=0.5, ge=0, description="per m, vy = ky * Uy")
+    kz: float = Field(default=0.8, ge=0, description="per m, vz = kz * Tz")
+    kyaw: float = Field(default=1.0, ge=0, description="per rad, vyaw = kyaw * theta")
+
+
+class ControlConfig(Section):
+    """Defaults of every formation controller."""
+
+    control_rate_hz: float = Field(
+        default=30.0, gt=0, le=1000, description="at most this many commands a second"
+    )
+    position_tolerance_m: Length = Field(default=0.1, description="Delta, m")
+    yaw_tolerance_deg: float = Field(default=3.0, gt=0, lt=180, description="delta, deg")
+    paper_gains: PaperGainsConfig = Field(default_factory=PaperGainsConfig)
+    stale_after_ms: float = Field(
+        default=200.0, gt=0, description="hover once a needed pose is older than this, ms"
+    )
+    land_after_s: float = Field(
+        default=5.0, gt=0, description="land after this long without tracking, s"
+    )
+    min_separation_m: Length = Field(
+        default=0.5, description="hover rather than close on a body nearer than this, m"
+    )
+    max_chain_depth: int = Field(default=8, ge=1, description="longest master -> slave chain")
+    command_timeout_ms: float = Field(
+        default=300.0, gt=0, description="a gateway hovers on a command older than this, ms"
+    )
+    geofence: Geofence | None = Field(default=None, description="optional box, m, world")
+
+    @property
+    def yaw_tolerance_rad(self) -> float:
+        """delta, rad."""
+        return math.radians(self.yaw_tolerance_deg)
+
+
+class Fleet(Section):
+    """The whole fleet file."""
+
+    zenoh: ZenohSection = Field(default_factory=ZenohSection)
+    drones: list[DroneConfig] = Field(default_factory=list)
+    bodies: list[BodyConfig] = Field(default_factory=list)
+    control: ControlConfig = Field(default_factory=ControlConfig)
+
+    @model_validator(mode="after")
+    def _unique(self) -> Self:
+        seen: set[str] = set()
+        for ident in [d.id for d in self.drones] + [b.id for b in self.bodies]:
+            if ident in seen:
+                raise ValueError(f"body id '{ident}' is used twice")
+            seen.add(ident)
+        endpoints = [(d.address, d.at_port) for d in self.drones]
+        if len(set(endpoints)) != len(endpoints):
+            raise ValueError("two drones share one address and AT port")
+        return self
+
+    def drone(self, ident: str) -> DroneConfig:
+        """The drone ``ident``; KeyError names the known ones."""
+        for d in self.drones:
+            if d.id == ident:
+                return d
+        known = ", ".join(d.id for d in self.drones) or "none"
+        raise KeyError(f"no drone '{ident}' in the fleet file (known: {known})")
+
+    def body_ids(self) -> list[str]:
+        """Every tracked body: drones first, then the others."""
+        return [d.id for d in self.drones] + [b.id for b in self.bodies]
+
+
+def fleet_path(path: str | Path | None = None) -> Path:
+    """The fleet file to use: ``path``, else ``$WINGMAN_FLEET``, else the default."""
+    if path is not None:
+        return Path(path)
+    env = os.environ.get(ENV_FLEET)
+    return Path(env) if env else DEFAULT_FLEET_PATH
+
+
+def load_fleet(path: str | Path | None = None) -> Fleet:
+    """Read and validate a fleet file (raises ConfigError naming file, line and field)."""
+    return load_model(Fleet, fleet_path(path))
+
+
+def add_fleet_argument(parser: argparse.ArgumentParser) -> None:
+    """``--config FILE``, the fleet file every service accepts."""
+    parser.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help=f"fleet file (env {ENV_FLEET}; default config/fleet.yaml)",
+    )
+
+
+def add_drone_argument(parser: argparse.ArgumentParser) -> None:
+    """``--drone ID``, for the per-drone services."""
+    parser.add_argument("--drone", required=True, metavar="ID", help="the drone's id, e.g. d1")

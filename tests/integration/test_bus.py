@@ -1,0 +1,126 @@
+"""The Zenoh layer over a real router on loopback, with real processes."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import pytest
+
+from shared.bus import Bus, ZenohOptions
+from shared.keys import Keys
+from shared.models import FlightCommand, FormationAssignment, FormationSpec
+from tests.support.procs import env_for_child, running, wait_for
+
+pytestmark = pytest.mark.integration
+
+PUBLISHER = """
+import sys, time
+from shared.bus import Bus, ZenohOptions
+from shared.models import FlightCommand
+endpoint, prefix = sys.argv[1], sys.argv[2]
+with Bus(ZenohOptions(connect=(endpoint,), prefix=prefix)) as bus:
+    bus.alive("test", "publisher")
+    pub = bus.publisher(bus.keys.command("d1"))
+    seq = 0
+    while True:
+        seq += 1
+        pub.put(FlightCommand(drone="d1", seq=seq, stamp_ns=time.time_ns(), mode="move",
+                              u=(0.5, 0.0, 0.0, -0.25), source="test"))
+        time.sleep(0.02)
+"""
+
+
+def test_two_processes_exchange_a_model(bus: Bus, zenoh_router: str, tmp_path: Path) -> None:
+    got: list[FlightCommand] = []
+    bus.subscribe(bus.keys.command("d1"), FlightCommand, got.append)
+    script = tmp_path / "pub.py"
+    script.write_text(PUBLISHER)
+    with running([sys.executable, str(script), zenoh_router, "wingman"]):
+        wait_for(lambda: len(got) >= 3, what="commands from the other process")
+        alive = wait_for(lambda: bus.alive_now(bus.keys.alive("test", "*")), what="liveliness")
+    assert alive == ["wingman/alive/test/publisher"]
+    assert got[0].u == (0.5, 0.0, 0.0, -0.25)
+    assert [c.seq for c in got] == sorted(c.seq for c in got)
+
+
+def test_malformed_payloads_are_counted_and_dropped(bus: Bus, zenoh_router: str) -> None:
+    got: list[FlightCommand] = []
+    key = bus.keys.command("d2")
+    bus.subscribe(key, FlightCommand, got.append)
+    good = FlightCommand(drone="d2", seq=1, stamp_ns=1, mode="hover", source="test")
+    with Bus(ZenohOptions(connect=(zenoh_router,))) as other:
+        # NaN, out of range, not JSON, wrong model: all dropped, none raises.
+        for bad in (
+            b"not json",
+            b'{"v":1}',
+            good.model_dump_json().replace('"seq":1', '"seq":-1'),
+            good.model_dump_json().replace("[0.0,0.0,0.0,0.0]", "[NaN,0,0,0]"),
+        ):
+            other.session.put(key, bad)
+        other.put(key, good)
+        wait_for(lambda: got, what="the good command")
+    assert got == [good]
+    assert bus.dropped.counts[key] == 4
+
+
+def test_a_failing_callback_does_not_stop_the_subscriber(bus: Bus, zenoh_router: str) -> None:
+    seen = threading.Semaphore(0)
+
+    def callback(cmd: FlightCommand) -> None:
+        seen.release()
+        raise RuntimeError("boom")
+
+    key = bus.keys.command("d3")
+    bus.subscribe(key, FlightCommand, callback)
+    with Bus(ZenohOptions(connect=(zenoh_router,))) as other:
+        for seq in (1, 2):
+            other.put(key, FlightCommand(drone="d3", seq=seq, stamp_ns=1, mode="hover", source="t"))
+        assert seen.acquire(timeout=5) and seen.acquire(timeout=5)
+
+
+def test_queryable_answers_late_joiners(bus: Bus, zenoh_router: str) -> None:
+    spec = FormationSpec(master="pointer", shape="square")
+    stored = {
+        "d1": FormationAssignment(
+            drone="d1", revision=3, spec=spec, assigned_at_ns=1, assigned_by="t"
+        )
+    }
+    bus.serve(
+        bus.keys.formation("**"),
+        lambda _sel: [(bus.keys.formation(d), a) for d, a in stored.items()],
+    )
+    with Bus(ZenohOptions(connect=(zenoh_router,))) as late:
+        replies = wait_for(
+            lambda: late.query(late.keys.formation("d1"), FormationAssignment),
+            what="queryable reply",
+        )
+    assert replies == [stored["d1"]]
+
+
+def test_prefixes_keep_two_fleets_apart(zenoh_router: str) -> None:
+    got: list[FlightCommand] = []
+    cmd = FlightCommand(drone="d1", seq=1, stamp_ns=1, mode="hover", source="t")
+    with (
+        Bus(ZenohOptions(connect=(zenoh_router,), prefix="lab-a")) as a,
+        Bus(ZenohOptions(connect=(zenoh_router,), prefix="lab-b")) as b,
+    ):
+        a.subscribe(a.keys.command("*"), FlightCommand, got.append)
+        b.put(b.keys.command("d1"), cmd.model_copy(update={"seq": 2}))
+        a.put(a.keys.command("d1"), cmd)
+        wait_for(lambda: got, what="own fleet's command")
+    assert [c.seq for c in got] == [1]
+    assert Keys("lab-a").command("d1") == "lab-a/drones/d1/cmd"
+
+
+def test_wingman_help_lists_the_roles() -> None:
+    out = subprocess.run(
+        [sys.executable, "-m", "services", "--help"],
+        env=env_for_child(),
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    assert "router" in out
