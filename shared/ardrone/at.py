@@ -176,9 +176,7 @@ def _check_string(what: str, value: str) -> str:
     if not isinstance(value, str):
         raise CodecError(CODEC, f"{what} must be a str, got {type(value).__name__}")
     if _PRINTABLE_RE.fullmatch(value) is None:
-        raise CodecError(
-            CODEC, f"{what} {value!r} must be printable ASCII without double quotes"
-        )
+        raise CodecError(CODEC, f"{what} {value!r} must be printable ASCII without double quotes")
     return value
 
 
@@ -215,9 +213,7 @@ def _expect(name: str, args: Sequence[_Arg], kinds: str, optional: int = 0) -> N
     low, high = len(kinds) - optional, len(kinds)
     if not low <= len(args) <= high:
         want = str(high) if low == high else f"{low} to {high}"
-        raise CodecError(
-            CODEC, f"AT*{name}: expected {want} arguments after seq, got {len(args)}"
-        )
+        raise CodecError(CODEC, f"AT*{name}: expected {want} arguments after seq, got {len(args)}")
     for i, (arg, kind) in enumerate(zip(args, kinds, strict=False)):
         if kind == "i" and not isinstance(arg, int):
             raise CodecError(CODEC, f"AT*{name}: argument {i + 1} must be an integer")

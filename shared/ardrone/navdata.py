@@ -410,8 +410,8 @@ def encode_navdata(navdata: Navdata, extra_options: Iterable[tuple[int, bytes]] 
             raise CodecError(CODEC, f"option {tag} of {size} bytes exceeds 65535")
         parts.append(_OPTION.pack(tag, size) + bytes(payload))
     body = b"".join(parts)
-    return body + _OPTION.pack(NAVDATA_CKS_TAG, NAVDATA_CKS_SIZE) + _CKS.pack(
-        navdata_checksum(body)
+    return (
+        body + _OPTION.pack(NAVDATA_CKS_TAG, NAVDATA_CKS_SIZE) + _CKS.pack(navdata_checksum(body))
     )
 
 
@@ -466,9 +466,7 @@ def decode_navdata(data: bytes) -> Navdata:
         if size < _OPTION.size:
             raise CodecError(CODEC, f"option {tag} at offset {offset} has size {size} < 4")
         if offset + size > len(raw):
-            raise CodecError(
-                CODEC, f"option {tag} at offset {offset} of size {size} is truncated"
-            )
+            raise CodecError(CODEC, f"option {tag} at offset {offset} of size {size} is truncated")
         if tag == NAVDATA_CKS_TAG:
             if size != NAVDATA_CKS_SIZE:
                 raise CodecError(CODEC, f"checksum option has size {size}, not 8")
