@@ -129,6 +129,27 @@ def test_bootstrap_packet() -> None:
     assert encode_navdata(nd) == packet
 
 
+def test_real_bootstrap_capture() -> None:
+    # A 24-byte packet from a drone in bootstrap mode, as captured with Wireshark
+    # and posted on the Parrot developer forum (viewtopic.php?id=4546).
+    packet = bytes.fromhex("88776655100c804f0100000000000000ffff0800a6020000")
+    nd = decode_navdata(packet)
+    assert nd.sequence == 1
+    assert nd.demo is None
+    assert nd.state == (
+        DroneState.ALTITUDE
+        | DroneState.NAVDATA_DEMO
+        | DroneState.NAVDATA_BOOTSTRAP
+        | DroneState.PIC_VERSION
+        | DroneState.ATCODEC_THREAD_ON
+        | DroneState.NAVDATA_THREAD_ON
+        | DroneState.VIDEO_THREAD_ON
+        | DroneState.ACQ_THREAD_ON
+        | DroneState.COM_WATCHDOG
+    )
+    assert encode_navdata(nd) == packet
+
+
 def test_unknown_option_skipped() -> None:
     time_opt = struct.pack("<HHI", 1, 8, 0xDEADBEEF)
     odd_opt = struct.pack("<HH", 28, 4 + 5) + b"\x01\x02\x03\x04\x05"  # newer firmware tag
