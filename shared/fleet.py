@@ -11,7 +11,14 @@ import os
 from pathlib import Path
 from typing import Annotated, Literal, Self
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from shared.config_file import load_model
 from shared.keys import DEFAULT_PREFIX
@@ -169,6 +176,139 @@ class ControlConfig(Section):
         return math.radians(self.yaw_tolerance_deg)
 
 
+# --------------------------------------------------------------------------- simulator
+# The `sim:` section: parameters of `wingman sim` only. Nothing else reads it.
+
+
+class SimDynamicsConfig(Section):
+    """The simulated airframe (``services/sim/dynamics.py``).
+
+    Defaults follow the model tum_ardrone identified on real AR.Drones (see
+    ``docs/protocol.md``, "Simulator").
+    """
+
+    dead_time_ms: float = Field(
+        default=100.0, ge=0, le=1000, description="delay from command to airframe, ms"
+    )
+    euler_angle_max_rad: float = Field(
+        default=0.21,
+        gt=0,
+        le=0.52,
+        description="tilt at PCMD roll/pitch = 1, rad (the drone's control:euler_angle_max)",
+    )
+    tilt_tau_s: float = Field(default=0.14, gt=0, description="first-order lag of the tilt, s")
+    drag_tau_s: float = Field(
+        default=1.72, gt=0, description="horizontal drag: acceleration -v / drag_tau_s, s"
+    )
+    vz_max_m_s: float = Field(
+        default=0.7, gt=0, description="climb rate at gaz = 1, m/s (control:control_vz_max)"
+    )
+    vz_tau_s: float = Field(default=0.7, gt=0, description="first-order lag of the climb rate, s")
+    yaw_rate_max_deg_s: float = Field(
+        default=100.0, gt=0, description="yaw rate at PCMD yaw = 1, deg/s (control:control_yaw)"
+    )
+    yaw_tau_s: float = Field(default=0.05, gt=0, description="first-order lag of the yaw rate, s")
+    hover_brake_tau_s: float = Field(
+        default=0.5,
+        gt=0,
+        description="hover mode brakes to the drift bias with this time constant, s",
+    )
+    drift_bias_m_s: float = Field(
+        default=0.03, ge=0, description="hover drift: each horizontal axis uniform in +-this, m/s"
+    )
+    drift_period_s: float = Field(
+        default=5.0, gt=0, description="the drift bias is redrawn this often, s"
+    )
+    velocity_noise_m_s: float = Field(
+        default=0.01,
+        ge=0,
+        description="white noise on the horizontal velocity while airborne, m/s per sqrt(s)",
+    )
+    climb_tau_s: float = Field(
+        default=0.2,
+        gt=0,
+        description="lag of the firmware's own take-off and landing climb rate, s",
+    )
+    takeoff_altitude_m: float = Field(default=1.0, gt=0, description="take-off ends here, m")
+    takeoff_climb_m_s: float = Field(default=0.7, gt=0, description="climb rate of take-off, m/s")
+    landing_speed_m_s: float = Field(default=0.5, gt=0, description="sink rate of landing, m/s")
+    gravity_m_s2: float = Field(default=9.81, gt=0, description="m/s^2")
+
+
+class SimFirmwareConfig(Section):
+    """The simulated firmware's rules (``services/sim/drone.py``)."""
+
+    navdata_rate_hz: float = Field(
+        default=15.0, gt=0, le=200, description="navdata packets a second once in demo mode"
+    )
+    hover_after_s: float = Field(
+        default=2.0, gt=0, description="with no AT command for this long the drone hovers, s"
+    )
+    com_watchdog_ms: float = Field(
+        default=250.0, gt=0, description="COM_WATCHDOG is set after this long without AT, ms"
+    )
+    battery_start_pct: float = Field(default=100.0, ge=0, le=100, description="%")
+    battery_drain_pct_per_min: float = Field(
+        default=0.0, ge=0, description="battery drain while the motors run, % per minute"
+    )
+    battery_low_pct: float = Field(
+        default=20.0, ge=0, le=100, description="VBAT_LOW below this; no take-off then, %"
+    )
+
+
+class SimDroneConfig(Section):
+    """Everything about one simulated drone."""
+
+    dynamics: SimDynamicsConfig = Field(default_factory=SimDynamicsConfig)
+    firmware: SimFirmwareConfig = Field(default_factory=SimFirmwareConfig)
+
+
+class SimOverride(Section):
+    """Per-drone changes to ``sim.drone``: field name -> value."""
+
+    dynamics: dict[str, float | int] = Field(default_factory=dict)
+    firmware: dict[str, float | int] = Field(default_factory=dict)
+
+
+class SimSection(Section):
+    """`wingman sim`: the simulated AR.Drones and arena."""
+
+    rate_hz: float = Field(default=200.0, gt=0, le=2000, description="physics steps a second")
+    truth_rate_hz: float = Field(
+        default=50.0, gt=0, le=1000, description="SimTruth messages a second"
+    )
+    seed: int = Field(default=0, ge=0, description="seeds every random draw; same seed, same run")
+    drone: SimDroneConfig = Field(
+        default_factory=SimDroneConfig, description="parameters of every simulated drone"
+    )
+    overrides: dict[BodyId, SimOverride] = Field(
+        default_factory=dict,
+        description="per-drone changes, e.g. {d2: {dynamics: {drag_tau_s: 2}}}",
+    )
+
+    @model_validator(mode="after")
+    def _overrides_validate(self) -> Self:
+        for ident in self.overrides:
+            try:
+                self.for_drone(ident)
+            except ValidationError as err:
+                problems = "; ".join(
+                    f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in err.errors()
+                )
+                raise ValueError(f"overrides of '{ident}': {problems}") from None
+        return self
+
+    def for_drone(self, ident: str) -> SimDroneConfig:
+        """``drone`` with the overrides of drone ``ident`` applied (validated)."""
+        override = self.overrides.get(ident)
+        if override is None:
+            return self.drone
+        return SimDroneConfig(
+            dynamics=SimDynamicsConfig(**{**self.drone.dynamics.model_dump(), **override.dynamics}),
+            firmware=SimFirmwareConfig(**{**self.drone.firmware.model_dump(), **override.firmware}),
+        )
+
+
 class Fleet(Section):
     """The whole fleet file."""
 
@@ -176,6 +316,7 @@ class Fleet(Section):
     drones: list[DroneConfig] = Field(default_factory=list)
     bodies: list[BodyConfig] = Field(default_factory=list)
     control: ControlConfig = Field(default_factory=ControlConfig)
+    sim: SimSection = Field(default_factory=SimSection, description="`wingman sim` only")
 
     @model_validator(mode="after")
     def _unique(self) -> Self:
@@ -187,6 +328,9 @@ class Fleet(Section):
         endpoints = [(d.address, d.at_port) for d in self.drones]
         if len(set(endpoints)) != len(endpoints):
             raise ValueError("two drones share one address and AT port")
+        unknown = sorted(set(self.sim.overrides) - {d.id for d in self.drones})
+        if unknown:
+            raise ValueError(f"sim.overrides names drones not in the fleet: {', '.join(unknown)}")
         return self
 
     def drone(self, ident: str) -> DroneConfig:
