@@ -1,0 +1,1 @@
+"""``wingman sim``: simulated AR.Drones speaking the real protocol over UDP, in one arena."""
