@@ -1,0 +1,268 @@
+"""AR.Drone test peers over real UDP: per-test fleets, a raw client, a fake drone."""
+
+from __future__ import annotations
+
+import contextlib
+import random
+import socket
+import threading
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from shared.ardrone import (
+    NAVDATA_START,
+    AtSequencer,
+    DroneState,
+    Navdata,
+    NavdataDemo,
+    decode_datagram_lenient,
+    decode_navdata,
+    encode_navdata,
+)
+from shared.ardrone.at import AtCommand
+from shared.errors import CodecError
+from shared.fleet import Fleet, load_fleet
+
+
+def _bindable(address: str, ports: Sequence[int]) -> bool:
+    socks = []
+    try:
+        for port in ports:
+            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            socks.append(s)
+            s.bind((address, port))
+        return True
+    except OSError:
+        return False
+    finally:
+        for s in socks:
+            s.close()
+
+
+def loopback_addresses(count: int, ports: Sequence[int] = (5556, 5554)) -> list[str]:
+    """``count`` loopback addresses 127.0.X.1.. with every port in ``ports`` free.
+
+    X is drawn at random in 10..250, so tests running in parallel do not collide.
+    """
+    rng = random.Random()
+    for _ in range(200):
+        block = rng.randint(10, 250)
+        addresses = [f"127.0.{block}.{i + 1}" for i in range(count)]
+        if all(_bindable(a, ports) for a in addresses):
+            return addresses
+    raise AssertionError("no free loopback block")
+
+
+def write_fleet(
+    tmp_path: Path,
+    *,
+    drones: int = 1,
+    yaws_deg: Sequence[float] | None = None,
+    zenoh_connect: str | None = None,
+    sim: dict[str, Any] | None = None,
+    control: dict[str, Any] | None = None,
+    name: str = "fleet.yaml",
+) -> tuple[Path, Fleet]:
+    """A fleet file with ``drones`` drones on fresh loopback addresses and a pointer."""
+    addresses = loopback_addresses(drones)
+    yaws = list(yaws_deg) if yaws_deg is not None else [0.0] * drones
+    data: dict[str, Any] = {
+        "drones": [
+            {
+                "id": f"d{i + 1}",
+                "address": address,
+                "start": {"position": [0.0, 2.0 * i, 0.0], "yaw_deg": yaws[i]},
+            }
+            for i, address in enumerate(addresses)
+        ],
+        "bodies": [{"id": "pointer", "start": {"position": [-1.0, 0.0, 1.0], "yaw_deg": 0}}],
+    }
+    if zenoh_connect is not None:
+        data["zenoh"] = {"connect": [zenoh_connect]}
+    if sim is not None:
+        data["sim"] = sim
+    if control is not None:
+        data["control"] = control
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path, load_fleet(path)
+
+
+class RawClient:
+    """A bare AR.Drone client: our own sockets, our own sequence numbers.
+
+    Args:
+        address: the drone's address.
+        at_port, navdata_port: the drone's ports.
+    """
+
+    def __init__(self, address: str, at_port: int = 5556, navdata_port: int = 5554) -> None:
+        self.at_target = (address, at_port)
+        self.nav_target = (address, navdata_port)
+        self.at = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.nav = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.nav.bind(("127.0.0.1", 0))
+        self.nav.settimeout(0.05)
+        self.seq = AtSequencer()
+        self.received: list[tuple[float, Navdata]] = []
+        self.bad = 0
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._receive, daemon=True)
+        self._thread.start()
+
+    def _receive(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data = self.nav.recv(65535)
+            except (TimeoutError, OSError):
+                continue
+            try:
+                self.received.append((time.monotonic(), decode_navdata(data)))
+            except CodecError:
+                self.bad += 1
+
+    def start(self) -> None:
+        """Send the navdata start packet."""
+        self.nav.sendto(NAVDATA_START, self.nav_target)
+
+    def send(self, *commands: AtCommand) -> None:
+        """Send commands, numbered by this client's sequencer."""
+        for datagram in self.seq.pack(commands):
+            self.at.sendto(datagram, self.at_target)
+
+    def send_raw(self, data: bytes) -> None:
+        """Send raw bytes to the AT port."""
+        self.at.sendto(data, self.at_target)
+
+    def latest(self) -> Navdata | None:
+        """The last navdata packet received."""
+        return self.received[-1][1] if self.received else None
+
+    def wait(self, predicate: Any, timeout: float = 5.0, what: str = "navdata") -> Navdata:
+        """Wait for a packet (received after this call) satisfying ``predicate``."""
+        start = len(self.received)
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            for _, nd in self.received[start:]:
+                if predicate(nd):
+                    return nd
+            time.sleep(0.01)
+        raise AssertionError(
+            f"timed out after {timeout} s waiting for {what}; last {self.latest()}"
+        )
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join()
+        self.at.close()
+        self.nav.close()
+
+
+@contextlib.contextmanager
+def raw_client(address: str) -> Iterator[RawClient]:
+    client = RawClient(address)
+    try:
+        yield client
+    finally:
+        client.close()
+
+
+@dataclass
+class Received:
+    """One AT datagram a fake drone got."""
+
+    t: float
+    sender: tuple[str, int]
+    commands: list[tuple[int, AtCommand]]
+    errors: int
+
+
+@dataclass
+class FakeDrone:
+    """A scripted drone on real UDP: records AT datagrams, sends navdata on demand.
+
+    ``state`` and ``demo`` are what :meth:`send_navdata` sends; with
+    ``streaming`` set it sends them at ``rate_hz`` to whoever sent a start packet.
+    """
+
+    address: str
+    at_port: int = 5556
+    navdata_port: int = 5554
+    state: DroneState = DroneState.NAVDATA_BOOTSTRAP
+    demo: NavdataDemo | None = None
+    rate_hz: float = 15.0
+    streaming: bool = False
+    at_log: list[Received] = field(default_factory=list)
+    starts: list[tuple[float, tuple[str, int]]] = field(default_factory=list)
+    client: tuple[str, int] | None = None
+    sequence: int = 0
+
+    def __post_init__(self) -> None:
+        self.at = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.at.bind((self.address, self.at_port))
+        self.at.settimeout(0.02)
+        self.nav = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.nav.bind((self.address, self.navdata_port))
+        self.nav.settimeout(0.02)
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._threads = [
+            threading.Thread(target=self._at_loop, daemon=True),
+            threading.Thread(target=self._nav_loop, daemon=True),
+            threading.Thread(target=self._stream_loop, daemon=True),
+        ]
+        for t in self._threads:
+            t.start()
+
+    def _at_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                data, sender = self.at.recvfrom(65535)
+            except (TimeoutError, OSError):
+                continue
+            commands, errors = decode_datagram_lenient(data)
+            with self._lock:
+                self.at_log.append(Received(time.monotonic(), sender, commands, len(errors)))
+
+    def _nav_loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                _, sender = self.nav.recvfrom(65535)
+            except (TimeoutError, OSError):
+                continue
+            with self._lock:
+                self.starts.append((time.monotonic(), sender))
+                self.client = sender
+
+    def _stream_loop(self) -> None:
+        while not self._stop.is_set():
+            if self.streaming and self.client is not None:
+                self.send_navdata()
+            self._stop.wait(1.0 / self.rate_hz)
+
+    def send_navdata(self, raw: bytes | None = None) -> None:
+        """Send one packet (``raw`` bytes, or the current state/demo) to the client."""
+        if self.client is None:
+            return
+        if raw is None:
+            self.sequence += 1
+            raw = encode_navdata(Navdata(self.state, self.sequence, demo=self.demo))
+        with contextlib.suppress(OSError):
+            self.nav.sendto(raw, self.client)
+
+    def commands(self, since: float = 0.0) -> list[tuple[float, int, AtCommand]]:
+        """Every (time, seq, command) received after ``since`` (monotonic s)."""
+        with self._lock:
+            return [(r.t, s, c) for r in self.at_log if r.t >= since for s, c in r.commands]
+
+    def close(self) -> None:
+        self._stop.set()
+        for t in self._threads:
+            t.join()
+        self.at.close()
+        self.nav.close()
