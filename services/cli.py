@@ -21,6 +21,8 @@ from collections.abc import Sequence
 #: subcommand -> (module, one-line help)
 ROLES: dict[str, tuple[str, str]] = {
     "router": ("services.router.main", "run a Zenoh router (a Python session in router mode)"),
+    "gateway": ("services.gateway.main", "fly one AR.Drone: flight commands in, telemetry out"),
+    "sim": ("services.sim.main", "simulated AR.Drones over real UDP, and their arena"),
 }
 
 
