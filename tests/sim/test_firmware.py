@@ -99,10 +99,10 @@ def test_bootstrap_packets_until_navdata_demo_then_demo_packets(client: RawClien
     client.wait(lambda nd: not nd.state & DroneState.COMMAND, what="ACK bit cleared")
     # 15 Hz in demo mode, with rising sequence numbers.
     start = len(client.received)
-    time.sleep(1.0)
-    window = client.received[start:]
-    assert 11 <= len(window) <= 19
-    seqs = [nd.sequence for _, nd in window]
+    window = client.packets(16)
+    times = [t for t, _ in client.received[start : start + 16]]
+    assert 12 <= 15 / (times[-1] - times[0]) <= 18
+    seqs = [nd.sequence for nd in window]
     assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
     assert client.bad == 0
 
@@ -113,10 +113,9 @@ def test_navdata_goes_to_whoever_sent_the_start_packet(arena: Arena, client: Raw
     with raw_client(arena.drone("d1").address) as other:
         other.start()
         other.wait(lambda nd: True, what="navdata at the second client")
-        time.sleep(0.2)
         before = len(client.received)
-        time.sleep(0.5)
-        assert len(client.received) == before  # the stream moved to the new sender
+        other.packets(10)
+        assert len(client.received) <= before + 1  # the stream moved to the new sender
     assert arena.drone("d1").client is not None
 
 
@@ -127,7 +126,8 @@ def test_sequence_numbers_must_rise_and_one_resets(arena: Arena, client: RawClie
     wait_for(lambda: drone.phase is Phase.TAKING_OFF, what="take-off")
     client.send_raw(Ref(takeoff=False).encode(50))  # lower: ignored
     client.send_raw(Ref(takeoff=False).encode(100))  # equal: ignored
-    time.sleep(0.2)
+    wait_for(lambda: drone.stats.ignored_seq == 2, what="both ignored")
+    client.packets(3)
     assert drone.phase is Phase.TAKING_OFF
     assert drone.stats.ignored_seq == 2
     client.send_raw(Ref(takeoff=False).encode(1))  # 1 restarts the count
@@ -143,8 +143,9 @@ def test_takes_off_to_about_one_metre_and_lands(arena: Arena, client: RawClient)
         taking_off = client.wait(lambda nd: major(nd) is CtrlState.TRANS_TAKEOFF)
         assert taking_off.state & DroneState.FLY
         hovering = client.wait(lambda nd: major(nd) is CtrlState.HOVERING, timeout=10)
-        time.sleep(1.5)
-        settled = client.latest()
+        settled = client.wait(
+            lambda nd: nd.demo is not None and abs(nd.demo.vz) < 30, timeout=5, what="settled"
+        )
         assert settled is not None and settled.demo is not None
         assert 0.9 <= settled.demo.altitude / 1000 <= 1.1
         assert 0.9 <= arena.drone("d1").airframe.altitude <= 1.1
@@ -184,10 +185,12 @@ def test_emergency_cuts_the_motors_and_a_second_toggle_resets(
         assert not fallen.state & DroneState.FLY
         assert major(fallen) is CtrlState.DEFAULT
         wait_for(lambda: drone.airframe.on_ground, timeout=3, what="the drop")
-        time.sleep(0.3)
+        refs = drone.stats.refs
+        wait_for(lambda: drone.stats.refs > refs + 5, what="more REFs with bit 8 held")
         assert drone.phase is Phase.EMERGENCY  # holding bit 8 set is one toggle, not many
         commands[0] = Ref(takeoff=False)
-        time.sleep(0.1)
+        refs = drone.stats.refs
+        wait_for(lambda: drone.stats.refs > refs + 2, what="REFs with bit 8 clear")
         commands[0] = Ref(takeoff=False, emergency=True)
         reset = client.wait(lambda nd: not nd.state & DroneState.EMERGENCY, what="reset")
     assert major(reset) is CtrlState.LANDED
@@ -211,7 +214,6 @@ def test_low_battery_reports_vbat_low_and_refuses_take_off(tmp_path: Path) -> No
         arena.start()
         demo_mode(client)
         with piloting(client, Ref(takeoff=True), Pcmd.hover()):
-            time.sleep(0.5)
-            nd = client.latest()
+            nd = client.packets(8)[-1]
         assert nd is not None and nd.state & DroneState.VBAT_LOW
         assert major(nd) is CtrlState.LANDED and arena.drone("d1").phase is Phase.LANDED

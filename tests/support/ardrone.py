@@ -156,6 +156,16 @@ class RawClient:
             f"timed out after {timeout} s waiting for {what}; last {self.latest()}"
         )
 
+    def packets(self, n: int, timeout: float = 5.0) -> list[Navdata]:
+        """Wait for ``n`` more packets; return them."""
+        start = len(self.received)
+        deadline = time.monotonic() + timeout
+        while len(self.received) < start + n:
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out waiting for {n} navdata packets")
+            time.sleep(0.01)
+        return [nd for _, nd in self.received[start : start + n]]
+
     def close(self) -> None:
         self._stop.set()
         self._thread.join()
@@ -254,6 +264,15 @@ class FakeDrone:
             raw = encode_navdata(Navdata(self.state, self.sequence, demo=self.demo))
         with contextlib.suppress(OSError):
             self.nav.sendto(raw, self.client)
+
+    def sent_more(self, n: int) -> None:
+        """Wait until ``n`` more packets have been streamed."""
+        target = self.sequence + n
+        deadline = time.monotonic() + 5.0
+        while self.sequence < target:
+            if time.monotonic() > deadline:
+                raise AssertionError(f"the fake drone did not stream {n} packets")
+            time.sleep(0.01)
 
     def commands(self, since: float = 0.0) -> list[tuple[float, int, AtCommand]]:
         """Every (time, seq, command) received after ``since`` (monotonic s)."""
