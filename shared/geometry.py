@@ -1,0 +1,419 @@
+r"""Formation geometry: the paper's Eqs. 1-6, generalised.
+
+Everything here is pure: numpy arrays and floats in, numbers out. Degenerate or
+non-finite input raises :class:`~shared.errors.GeometryError`; no function
+returns NaN.
+
+Conventions
+-----------
+* World frame: right-handed, z up, metres ("m, world ENU").
+* Angles: radians, counter-clockwise (CCW) seen from above, wrapped to
+  (-π, π]. Yaw is measured CCW from world +x.
+* Body frame: FLU (x_b forward, y_b left, z_b up), origin at the body.
+* A *segment* is a float array of shape (2, 3): first point -> second point,
+  m, world ENU. The master segment is O -> p, the slave segment q1 -> q2.
+  O may be anywhere, not only at the world origin.
+* Only the xy projection of a segment gives directions; z gives altitude.
+
+Sketch (xy plane, side "left", L_q = L_p, slave segment along body +y)::
+
+    world y
+      ^               q1
+      |                 \              slave q1 -> q2, turned clockwise from d,
+      |                  o qm          so θ > 0: the slave must yaw CCW
+      |                  |\
+      |                T |  q2
+      |                  v
+      |      p1 o--------o--------o p2     goal p1 -> p2, parallel to d
+      |         |        pm       |
+      |       L |        ^ n      | L      n = (-sin ω, cos ω): left normal
+      |         |        |        |
+      |       O o--------+--------o p      master O -> p,  d = unit(p - O)
+      |                   --> d            ω = atan2(d_y, d_x), full circle
+      +----------------------------------------> world x
+
+    Slave at the goal, segment_axis "+y":   x_b = -n (nose faces the master)
+                                             y_b = d  (along q1 -> q2)
+                                             z_b = up
+    θ   : CCW angle that turns the slave's direction q1 -> q2 onto d.
+    ψ   : slave yaw = angle(q1 -> q2) - angle of the segment's body axis.
+    T_b : T with its xy part rotated by -ψ (world -> body FLU), z unchanged.
+
+The goal
+--------
+With s = +1 for side "left" and -1 for "right", the goal midpoint is
+``pm = O + (L_p/2)·d + s·L·n`` and the goal points are ``pm ∓ (L_q/2)·d``;
+their z is the master's mean z plus ``altitude_offset_m``. For L_q = L_p and the
+left side this is exactly the paper's Eqs. 1-2 (p1 = O + L·n, p2 = p1 + L_p·d).
+O, p, p2, p1 then form a rectangle (a square when L = L_p), and for L_q ≠ L_p
+an isosceles trapezoid whose symmetry axis is the perpendicular bisector of the
+master's configured span. L_p is the configured span: the measured |p - O|
+only gives the direction d.
+
+Why not the paper's Eq. 5
+-------------------------
+The paper computes the body-frame translation as
+``α = tan⁻¹(T_x/T_y) - θ + ω``, ``U_x = |T| cos α``, ``U_y = -|T| sin α``
+(Eqs. 5-6). With y_b to the left, Eq. 6 needs α to be the *clockwise* angle
+from x_b to T, i.e. α = ψ - φ with φ = atan2(T_y, T_x). Reading tan⁻¹(T_x/T_y)
+as the four-quadrant bearing atan2(T_x, T_y) = π/2 - φ, and θ as the CCW angle
+from the slave's direction to d (so the slave's direction is ω - θ), Eq. 5 is
+α = ψ - φ only if ψ = ω - θ + π/2: the slave's segment must lie along its body
+-y axis, so that at the goal the nose points *away* from the master. Under the
+paper's own stated set-up (x_b faces the pointer, i.e. segment along +y) the
+same formula yields α = ψ - φ + π and commands the slave straight away from its
+goal; with the opposite sign of θ it is not even a rigid rotation; and the
+two-quadrant tan⁻¹(T_x/T_y) loses the quadrant and is undefined at T_y = 0.
+The formula therefore fits one unstated combination of sign conventions only.
+We instead derive the body translation from first principles as T rotated by
+-ψ, which holds for any segment axis, any side and any heading.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from numbers import Real
+from typing import Final, Literal, get_args
+
+import numpy as np
+import numpy.typing as npt
+
+from shared.errors import GeometryError
+
+FloatArray = npt.NDArray[np.float64]
+
+Side = Literal["left", "right"]
+"""Which side of the master's heading the slave flies on."""
+
+SegmentAxis = Literal["+x", "-x", "+y", "-y"]
+"""The slave's body axis along which its segment q1 -> q2 lies."""
+
+AXIS_ANGLE: Final[dict[str, float]] = {
+    "+x": 0.0,
+    "+y": math.pi / 2.0,
+    "-x": math.pi,
+    "-y": -math.pi / 2.0,
+}
+"""Angle of each :data:`SegmentAxis` from body +x, rad, CCW about z_b."""
+
+MIN_SEGMENT_XY_M: Final[float] = 1e-6
+"""Shortest xy length a segment may have to give a direction, m."""
+
+_TWO_PI: Final[float] = 2.0 * math.pi
+
+
+def _finite_real(value: object, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise GeometryError(f"{name} must be a real number, got {value!r}")
+    out = float(value)
+    if not math.isfinite(out):
+        raise GeometryError(f"{name} must be finite, got {out!r}")
+    return out
+
+
+def _positive_length(value: object, name: str) -> float:
+    out = _finite_real(value, name)
+    if out <= 0.0:
+        raise GeometryError(f"{name} must be a positive length in m, got {out!r}")
+    return out
+
+
+def _axis_angle(axis: object) -> float:
+    if axis not in AXIS_ANGLE:
+        raise GeometryError(
+            f"segment axis must be one of {list(get_args(SegmentAxis))}, got {axis!r}"
+        )
+    return AXIS_ANGLE[str(axis)]
+
+
+def wrap_angle(angle: float) -> float:
+    """Wrap an angle to (-π, π].
+
+    Args:
+        angle: rad, any finite value.
+
+    Returns:
+        The equivalent angle in (-π, π], rad.
+
+    Raises:
+        GeometryError: the angle is NaN or infinite.
+    """
+    a = _finite_real(angle, "angle")
+    r = math.remainder(a, _TWO_PI)  # in [-π, π]
+    if r <= -math.pi:
+        r += _TWO_PI
+    return r
+
+
+def _as_segment(segment: npt.ArrayLike, name: str) -> tuple[FloatArray, FloatArray, float]:
+    """Validate a segment; return it, its xy unit direction and its xy length (m)."""
+    try:
+        arr = np.array(segment, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise GeometryError(f"{name} is not a numeric array: {exc}") from None
+    if arr.shape != (2, 3):
+        raise GeometryError(f"{name} must have shape (2, 3), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise GeometryError(f"{name} has non-finite coordinates (NaN or inf): {arr.tolist()}")
+    # Python floats overflow to inf silently; the check below turns that into an error.
+    dx = float(arr[1, 0]) - float(arr[0, 0])
+    dy = float(arr[1, 1]) - float(arr[0, 1])
+    length = math.hypot(dx, dy)
+    if not math.isfinite(length):
+        raise GeometryError(f"{name} is too long to compute with (coordinates overflow)")
+    if length <= MIN_SEGMENT_XY_M:
+        raise GeometryError(
+            f"{name} has xy length {length:.3g} m, not more than {MIN_SEGMENT_XY_M:g} m: "
+            "its two points coincide in the xy plane and give no direction"
+        )
+    arr.setflags(write=False)
+    direction = np.array([dx / length, dy / length])
+    return arr, direction, length
+
+
+def _frozen(values: FloatArray, what: str) -> FloatArray:
+    if not np.all(np.isfinite(values)):
+        raise GeometryError(f"{what} is not finite (coordinates too large to compute with)")
+    values.setflags(write=False)
+    return values
+
+
+@dataclass(frozen=True)
+class FormationShape:
+    """The shape the slave keeps relative to the master.
+
+    Attributes:
+        distance_m: L, m: distance from the master's segment to the goal's
+            midline, along the master's normal.
+        master_span_m: L_p, m: configured length of the master segment O -> p.
+        slave_span_m: L_q, m: length of the goal segment p1 -> p2 (the
+            slave's marker spacing).
+        side: ``"left"`` puts the goal on +n (CCW of the master heading),
+            ``"right"`` on -n.
+        altitude_offset_m: m, added to the master's mean z for the goal z.
+
+    Raises:
+        GeometryError: a length is not positive and finite, the offset is not
+            finite, or the side is unknown.
+    """
+
+    distance_m: float
+    master_span_m: float
+    slave_span_m: float
+    side: Side = "left"
+    altitude_offset_m: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "distance_m", _positive_length(self.distance_m, "distance_m"))
+        object.__setattr__(
+            self, "master_span_m", _positive_length(self.master_span_m, "master_span_m")
+        )
+        object.__setattr__(
+            self, "slave_span_m", _positive_length(self.slave_span_m, "slave_span_m")
+        )
+        object.__setattr__(
+            self, "altitude_offset_m", _finite_real(self.altitude_offset_m, "altitude_offset_m")
+        )
+        if self.side not in get_args(Side):
+            raise GeometryError(f"side must be 'left' or 'right', got {self.side!r}")
+
+
+def _goal(
+    master: FloatArray, d: FloatArray, shape: FormationShape
+) -> tuple[FloatArray, FloatArray]:
+    """Goal segment and its midpoint, m, world ENU."""
+    s = 1.0 if shape.side == "left" else -1.0
+    n = np.array([-d[1], d[0]])
+    origin_xy = master[0, :2]
+    pm_xy = origin_xy + (shape.master_span_m / 2.0) * d + (s * shape.distance_m) * n
+    half = (shape.slave_span_m / 2.0) * d
+    z = (float(master[0, 2]) + float(master[1, 2])) / 2.0 + shape.altitude_offset_m
+    goal = np.array(
+        [
+            [pm_xy[0] - half[0], pm_xy[1] - half[1], z],
+            [pm_xy[0] + half[0], pm_xy[1] + half[1], z],
+        ]
+    )
+    pm = np.array([pm_xy[0], pm_xy[1], z])
+    return _frozen(goal, "goal segment"), pm
+
+
+def goal_segment(master: npt.ArrayLike, shape: FormationShape) -> FloatArray:
+    """Where the slave's segment should be (paper Eqs. 1-2, generalised).
+
+    Args:
+        master: segment O -> p, shape (2, 3), m, world ENU.
+        shape: the formation.
+
+    Returns:
+        The goal segment p1 -> p2, shape (2, 3), m, world ENU, read-only:
+        ``pm ∓ (L_q/2)·d`` with ``pm = O + (L_p/2)·d ± L·n`` (+ on the left),
+        at z = mean z of O and p plus ``altitude_offset_m``.
+
+    Raises:
+        GeometryError: the master segment is malformed, non-finite or has no
+            xy length.
+    """
+    arr, d, _ = _as_segment(master, "master segment O->p")
+    with np.errstate(over="ignore", invalid="ignore"):
+        goal, _ = _goal(arr, d, shape)
+    return goal
+
+
+@dataclass(frozen=True, eq=False)
+class FormationError:
+    """How far the slave is from its place in the formation.
+
+    Attributes:
+        goal: goal segment p1 -> p2, shape (2, 3), m, world ENU.
+        translation: T = pm - qm (Eq. 3), shape (3,), m, world ENU.
+        distance_m: |T|, m.
+        theta: θ, rad, CCW, in (-π, π]: the yaw that turns the slave's
+            direction q1 -> q2 onto the goal direction in xy (Eq. 4 with its
+            sign). Positive means the slave must turn CCW.
+        master_heading: ω, rad, CCW from world +x, in (-π, π]: direction of
+            O -> p in xy.
+        slave_yaw: ψ, rad, CCW from world +x, in (-π, π]: the slave's body
+            x heading, from its segment direction minus the segment axis angle.
+        translation_body: T in the slave's body frame, shape (3,), m, body
+            FLU: T's xy part rotated by -ψ, z unchanged (replaces Eqs. 5-6).
+    """
+
+    goal: FloatArray
+    translation: FloatArray
+    distance_m: float
+    theta: float
+    master_heading: float
+    slave_yaw: float
+    translation_body: FloatArray
+
+
+def formation_error(
+    master: npt.ArrayLike,
+    slave: npt.ArrayLike,
+    shape: FormationShape,
+    segment_axis: SegmentAxis = "+y",
+) -> FormationError:
+    """Translation and rotation that bring the slave onto its goal (Eqs. 1-6).
+
+    Args:
+        master: segment O -> p, shape (2, 3), m, world ENU.
+        slave: segment q1 -> q2, shape (2, 3), m, world ENU.
+        shape: the formation.
+        segment_axis: the slave's body axis along which q1 -> q2 lies.
+
+    Returns:
+        The :class:`FormationError` (all arrays read-only).
+
+    Raises:
+        GeometryError: a segment is malformed, non-finite or has no xy
+            length, the axis is unknown, or the result overflows.
+    """
+    axis_angle = _axis_angle(segment_axis)
+    m_arr, d, _ = _as_segment(master, "master segment O->p")
+    s_arr, e, _ = _as_segment(slave, "slave segment q1->q2")
+
+    with np.errstate(over="ignore", invalid="ignore"):
+        goal, pm = _goal(m_arr, d, shape)
+        qm = (s_arr[0] + s_arr[1]) / 2.0
+        t = _frozen(pm - qm, "translation T")
+    distance = math.hypot(float(t[0]), float(t[1]), float(t[2]))
+    if not math.isfinite(distance):
+        raise GeometryError("translation T is too long to compute with")
+
+    # Signed angle from the slave's direction e to the goal direction d.
+    cross = float(e[0] * d[1] - e[1] * d[0])
+    dot = float(e[0] * d[0] + e[1] * d[1])
+    theta = wrap_angle(math.atan2(cross, dot))
+
+    omega = wrap_angle(math.atan2(float(d[1]), float(d[0])))
+    psi = wrap_angle(math.atan2(float(e[1]), float(e[0])) - axis_angle)
+
+    c, sn = math.cos(psi), math.sin(psi)
+    tx, ty, tz = float(t[0]), float(t[1]), float(t[2])
+    t_body = _frozen(np.array([c * tx + sn * ty, -sn * tx + c * ty, tz]), "body translation")
+
+    return FormationError(
+        goal=goal,
+        translation=t,
+        distance_m=distance,
+        theta=theta,
+        master_heading=omega,
+        slave_yaw=psi,
+        translation_body=t_body,
+    )
+
+
+def segment_from_pose(
+    position: npt.ArrayLike,
+    yaw: float,
+    span_m: float,
+    axis: SegmentAxis = "+y",
+) -> FloatArray:
+    """The two formation points of a body, from its pose.
+
+    Args:
+        position: body origin, shape (3,), m, world ENU; the segment's midpoint.
+        yaw: body x heading, rad, CCW from world +x.
+        span_m: distance between the two points, m, positive.
+        axis: the body axis along which the first -> second point lies.
+
+    Returns:
+        Segment, shape (2, 3), m, world ENU, read-only: centred on
+        ``position``, along ``axis`` rotated by ``yaw``, in the horizontal
+        plane at the body's z.
+
+    Raises:
+        GeometryError: non-finite or malformed input, non-positive span or an
+            unknown axis.
+    """
+    try:
+        pos = np.array(position, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise GeometryError(f"position is not a numeric array: {exc}") from None
+    if pos.shape != (3,):
+        raise GeometryError(f"position must have shape (3,), got {pos.shape}")
+    if not np.all(np.isfinite(pos)):
+        raise GeometryError(f"position has non-finite coordinates (NaN or inf): {pos.tolist()}")
+    heading = _finite_real(yaw, "yaw") + _axis_angle(axis)
+    half = _positive_length(span_m, "span_m") / 2.0
+    hx, hy = half * math.cos(heading), half * math.sin(heading)
+    x, y, z = (float(v) for v in pos)
+    seg = np.array([[x - hx, y - hy, z], [x + hx, y + hy, z]])
+    return _frozen(seg, "segment from pose")
+
+
+def yaw_from_quaternion(q: npt.ArrayLike) -> float:
+    """Heading of a body's x axis from its orientation quaternion.
+
+    Args:
+        q: unit (or any non-zero) quaternion ``(x, y, z, w)``, body FLU to
+            world ENU; it is normalised here.
+
+    Returns:
+        Yaw, rad, CCW from world +x, in (-π, π]: the ZYX Euler yaw, which is
+        the heading of the body x axis projected onto the xy plane.
+
+    Raises:
+        GeometryError: malformed or non-finite input, a zero quaternion, or a
+            body x axis (nearly) vertical, where yaw is undefined.
+    """
+    try:
+        arr = np.array(q, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise GeometryError(f"quaternion is not a numeric array: {exc}") from None
+    if arr.shape != (4,):
+        raise GeometryError(f"quaternion must have shape (4,) as (x, y, z, w), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise GeometryError(f"quaternion has non-finite components: {arr.tolist()}")
+    norm = math.hypot(*(float(v) for v in arr))
+    if not math.isfinite(norm) or norm <= 1e-12:
+        raise GeometryError(f"quaternion has no usable norm ({norm:.3g}): {arr.tolist()}")
+    x, y, z, w = (float(v) / norm for v in arr)
+    # First column of the rotation matrix: the body x axis in world.
+    r00 = 1.0 - 2.0 * (y * y + z * z)
+    r10 = 2.0 * (x * y + w * z)
+    if math.hypot(r00, r10) <= 1e-9:
+        raise GeometryError("body x axis is vertical: yaw is undefined")
+    return wrap_angle(math.atan2(r10, r00))
