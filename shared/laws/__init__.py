@@ -1,0 +1,1 @@
+"""Control laws: from a formation error to a normalised flight command."""
