@@ -72,8 +72,10 @@ We instead derive the body translation from first principles as T rotated by
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from numbers import Real
+from types import MappingProxyType
 from typing import Final, Literal, get_args
 
 import numpy as np
@@ -89,16 +91,18 @@ Side = Literal["left", "right"]
 SegmentAxis = Literal["+x", "-x", "+y", "-y"]
 """The slave's body axis along which its segment q1 -> q2 lies."""
 
-AXIS_ANGLE: Final[dict[str, float]] = {
-    "+x": 0.0,
-    "+y": math.pi / 2.0,
-    "-x": math.pi,
-    "-y": -math.pi / 2.0,
-}
+AXIS_ANGLE: Final[Mapping[str, float]] = MappingProxyType(
+    {
+        "+x": 0.0,
+        "+y": math.pi / 2.0,
+        "-x": math.pi,
+        "-y": -math.pi / 2.0,
+    }
+)
 """Angle of each :data:`SegmentAxis` from body +x, rad, CCW about z_b."""
 
 MIN_SEGMENT_XY_M: Final[float] = 1e-6
-"""Shortest xy length a segment may have to give a direction, m."""
+"""A segment's xy length must exceed this to give a direction, m."""
 
 _TWO_PI: Final[float] = 2.0 * math.pi
 
