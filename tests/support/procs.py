@@ -67,11 +67,12 @@ def running(
     env: dict[str, str] | None = None,
     log: Path | None = None,
     stop_timeout: float = 10.0,
+    cwd: Path = ROOT,
 ) -> Iterator[subprocess.Popen[bytes]]:
     """Run ``command`` for the duration of the block, then SIGTERM (SIGKILL if need be)."""
     out = open(log, "wb") if log else subprocess.DEVNULL  # noqa: SIM115
     proc = subprocess.Popen(
-        list(command), env=env_for_child(env), stdout=out, stderr=subprocess.STDOUT, cwd=ROOT
+        list(command), env=env_for_child(env), stdout=out, stderr=subprocess.STDOUT, cwd=cwd
     )
     try:
         yield proc

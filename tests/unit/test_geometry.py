@@ -81,8 +81,15 @@ def test_wrap_angle_range_and_equivalence(a: float) -> None:
 
 @pytest.mark.parametrize(
     ("a", "expected"),
-    [(0.0, 0.0), (math.pi, math.pi), (-math.pi, math.pi), (3 * math.pi, math.pi),
-     (-3 * math.pi, math.pi), (2 * math.pi, 0.0), (1.5 * math.pi, -0.5 * math.pi)],
+    [
+        (0.0, 0.0),
+        (math.pi, math.pi),
+        (-math.pi, math.pi),
+        (3 * math.pi, math.pi),
+        (-3 * math.pi, math.pi),
+        (2 * math.pi, 0.0),
+        (1.5 * math.pi, -0.5 * math.pi),
+    ],
 )
 def test_wrap_angle_known_values(a: float, expected: float) -> None:
     assert wrap_angle(a) == pytest.approx(expected, abs=1e-12)
@@ -283,14 +290,28 @@ def test_default_axis_nose_faces_the_master_on_the_left() -> None:
 
 @PROPERTY
 @given(
-    origin=point, heading=any_angle, shape=shapes(), ax=axis,
-    q_mid=point, q_yaw=any_angle, q_span=span,
-    a=any_angle, offset=st.tuples(coord, coord, coord).map(np.array), pivot=point,
+    origin=point,
+    heading=any_angle,
+    shape=shapes(),
+    ax=axis,
+    q_mid=point,
+    q_yaw=any_angle,
+    q_span=span,
+    a=any_angle,
+    offset=st.tuples(coord, coord, coord).map(np.array),
+    pivot=point,
 )
 def test_rigid_motion_invariance(
-    origin: np.ndarray, heading: float, shape: FormationShape, ax: str,
-    q_mid: np.ndarray, q_yaw: float, q_span: float,
-    a: float, offset: np.ndarray, pivot: np.ndarray,
+    origin: np.ndarray,
+    heading: float,
+    shape: FormationShape,
+    ax: str,
+    q_mid: np.ndarray,
+    q_yaw: float,
+    q_span: float,
+    a: float,
+    offset: np.ndarray,
+    pivot: np.ndarray,
 ) -> None:
     master = master_from(origin, heading, shape.master_span_m)
     slave = segment_from_pose(q_mid, q_yaw, q_span, ax)  # type: ignore[arg-type]
@@ -314,12 +335,22 @@ def test_rigid_motion_invariance(
 
 @PROPERTY
 @given(
-    origin=point, heading=any_angle, shape=shapes(), ax=axis,
-    q_mid=point, q_yaw=any_angle, q_span=span,
+    origin=point,
+    heading=any_angle,
+    shape=shapes(),
+    ax=axis,
+    q_mid=point,
+    q_yaw=any_angle,
+    q_span=span,
 )
 def test_error_relations(
-    origin: np.ndarray, heading: float, shape: FormationShape, ax: str,
-    q_mid: np.ndarray, q_yaw: float, q_span: float,
+    origin: np.ndarray,
+    heading: float,
+    shape: FormationShape,
+    ax: str,
+    q_mid: np.ndarray,
+    q_yaw: float,
+    q_span: float,
 ) -> None:
     master = master_from(origin, heading, shape.master_span_m)
     slave = segment_from_pose(q_mid, q_yaw, q_span, ax)  # type: ignore[arg-type]
@@ -343,12 +374,22 @@ def test_error_relations(
 
 @PROPERTY
 @given(
-    origin=point, heading=any_angle, shape=shapes(), ax=axis,
-    eps=st.floats(1e-3, 3.0), ccw=st.booleans(), shift=st.tuples(coord, coord, height),
+    origin=point,
+    heading=any_angle,
+    shape=shapes(),
+    ax=axis,
+    eps=st.floats(1e-3, 3.0),
+    ccw=st.booleans(),
+    shift=st.tuples(coord, coord, height),
 )
 def test_theta_sign(
-    origin: np.ndarray, heading: float, shape: FormationShape, ax: str,
-    eps: float, ccw: bool, shift: tuple[float, float, float],
+    origin: np.ndarray,
+    heading: float,
+    shape: FormationShape,
+    ax: str,
+    eps: float,
+    ccw: bool,
+    shift: tuple[float, float, float],
 ) -> None:
     """A slave turned clockwise from the goal must yaw CCW: θ > 0 (and vice versa)."""
     master = master_from(origin, heading, shape.master_span_m)
@@ -371,12 +412,22 @@ def test_theta_sign_explicit() -> None:
 
 @PROPERTY
 @given(
-    origin=point, heading=any_angle, shape=shapes(), ax=axis,
-    yaw=any_angle, r=st.floats(0.01, 10.0), direction=st.sampled_from(["ahead", "left", "up"]),
+    origin=point,
+    heading=any_angle,
+    shape=shapes(),
+    ax=axis,
+    yaw=any_angle,
+    r=st.floats(0.01, 10.0),
+    direction=st.sampled_from(["ahead", "left", "up"]),
 )
 def test_body_frame_signs(
-    origin: np.ndarray, heading: float, shape: FormationShape, ax: str,
-    yaw: float, r: float, direction: str,
+    origin: np.ndarray,
+    heading: float,
+    shape: FormationShape,
+    ax: str,
+    yaw: float,
+    r: float,
+    direction: str,
 ) -> None:
     """Goal ahead of the nose: T_b,x > 0; to the left: T_b,y > 0; above: T_b,z > 0."""
     master = master_from(origin, heading, shape.master_span_m)
@@ -403,12 +454,20 @@ def test_body_frame_explicit() -> None:
 
 @PROPERTY
 @given(
-    origin=point, heading=any_angle, shape=shapes(),
-    q_mid=point, q_yaw=any_angle, q_span=span,
+    origin=point,
+    heading=any_angle,
+    shape=shapes(),
+    q_mid=point,
+    q_yaw=any_angle,
+    q_span=span,
 )
 def test_paper_eq5_fits_only_segment_along_minus_y(
-    origin: np.ndarray, heading: float, shape: FormationShape,
-    q_mid: np.ndarray, q_yaw: float, q_span: float,
+    origin: np.ndarray,
+    heading: float,
+    shape: FormationShape,
+    q_mid: np.ndarray,
+    q_yaw: float,
+    q_span: float,
 ) -> None:
     """Eqs. 5-6 (with a four-quadrant tan⁻¹) equal T rotated by -ψ only for axis -y.
 
@@ -481,11 +540,7 @@ def test_far_apart_but_finite_overflow_raises_not_nan() -> None:
 
 
 @PROPERTY
-@given(
-    st.lists(
-        st.floats(allow_nan=True, allow_infinity=True, width=64), min_size=12, max_size=12
-    )
-)
+@given(st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_size=12, max_size=12))
 def test_any_input_raises_or_is_finite(values: list[float]) -> None:
     arr = np.array(values).reshape(2, 2, 3)
     try:
@@ -556,8 +611,11 @@ def quat_from_euler(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 @PROPERTY
 @given(
-    roll=st.floats(-1.0, 1.0), pitch=st.floats(-1.0, 1.0), yaw=any_angle,
-    scale=st.floats(0.1, 10.0), flip=st.booleans(),
+    roll=st.floats(-1.0, 1.0),
+    pitch=st.floats(-1.0, 1.0),
+    yaw=any_angle,
+    scale=st.floats(0.1, 10.0),
+    flip=st.booleans(),
 )
 def test_yaw_from_quaternion(
     roll: float, pitch: float, yaw: float, scale: float, flip: bool

@@ -166,8 +166,11 @@ def test_never_nan_and_always_saturated(
 
 @PROPERTY
 @given(
-    origin=point, heading=any_angle, ax=st.sampled_from(AXES),
-    eps=st.floats(0.06, 1.0), r=st.floats(0.2, 1.5),
+    origin=point,
+    heading=any_angle,
+    ax=st.sampled_from(AXES),
+    eps=st.floats(0.06, 1.0),
+    r=st.floats(0.2, 1.5),
     direction=st.sampled_from(["ahead", "left", "up"]),
 )
 def test_command_signs(
@@ -195,8 +198,12 @@ def test_command_signs(
 
 @settings(deadline=None, max_examples=50)
 @given(
-    origin=point, heading=any_angle, ax=st.sampled_from(AXES),
-    start=point, start_yaw=any_angle, which=st.sampled_from(["left", "right"]),
+    origin=point,
+    heading=any_angle,
+    ax=st.sampled_from(AXES),
+    start=point,
+    start_yaw=any_angle,
+    which=st.sampled_from(["left", "right"]),
 )
 def test_closed_loop_converges_on_an_ideal_drone(
     origin: np.ndarray, heading: float, ax: str, start: np.ndarray, start_yaw: float, which: str
