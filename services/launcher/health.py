@@ -1,0 +1,177 @@
+"""Health probes: an HTTP URL, a Zenoh liveliness token, or a command.
+
+All Zenoh use of the launcher is in :class:`LivelinessClient`: one client
+session, opened on the first liveliness probe (the router it connects to is
+usually one of the services being started, so it cannot be opened earlier),
+and re-opened on the next probe while it cannot connect.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import threading
+import urllib.error
+import urllib.request
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any, Protocol
+
+from services.launcher.expand import HealthSpec
+from services.launcher.process import spawn
+
+log = logging.getLogger("wingman.launcher.health")
+
+DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
+
+
+def http_ok(url: str, timeout: float) -> bool:
+    """Whether ``url`` answers a GET with 2xx or 3xx within ``timeout`` seconds."""
+    request = urllib.request.Request(url, method="GET", headers={"User-Agent": "wingman-launcher"})
+    try:
+        with urllib.request.urlopen(request, timeout=timeout) as response:
+            return 200 <= response.status < 400
+    except (urllib.error.URLError, OSError, ValueError):
+        return False
+
+
+class LivelinessClient:
+    """A Zenoh client session for liveliness queries, shared by every probe."""
+
+    def __init__(self, connect: Sequence[str]) -> None:
+        self.connect = list(connect) or [DEFAULT_CONNECT]
+        self._session: Any = None
+        self._lock = threading.Lock()
+        self._closed = False
+        self._warned = False
+
+    def _open(self) -> Any:
+        import zenoh  # only a launcher with a liveliness check pays for the import
+
+        conf = zenoh.Config()
+        conf.insert_json5("mode", '"client"')
+        conf.insert_json5("connect/endpoints", json.dumps(self.connect))
+        conf.insert_json5("scouting/multicast/enabled", "false")
+        return zenoh.open(conf)
+
+    def session(self) -> Any:
+        """The session, opening it if needed; None while no router answers."""
+        with self._lock:
+            if self._closed:
+                return None
+            if self._session is None:
+                try:
+                    self._session = self._open()
+                except Exception as exc:  # zenoh.ZError: no router at the endpoints yet
+                    if not self._warned:
+                        log.debug("no Zenoh router at %s yet: %s", ", ".join(self.connect), exc)
+                        self._warned = True
+                    return None
+            return self._session
+
+    def alive(self, key: str, timeout: float) -> bool:
+        """Whether a liveliness token matching ``key`` is declared now (blocking)."""
+        session = self.session()
+        if session is None:
+            return False
+        try:
+            replies = session.liveliness().get(key, timeout=max(timeout, 0.05))
+            return any(reply.ok is not None for reply in replies)
+        except Exception as exc:  # a closed or broken session: drop it, reopen next time
+            log.debug("liveliness query for %s failed: %s", key, exc)
+            with self._lock:
+                self._session = None
+            return False
+
+    def close(self) -> None:
+        """Close the session (idempotent)."""
+        with self._lock:
+            self._closed = True
+            session, self._session = self._session, None
+        if session is not None:
+            try:
+                session.close()
+            except Exception as exc:
+                log.debug("closing the Zenoh session: %s", exc)
+
+
+class Probe(Protocol):
+    """One health check: True when healthy."""
+
+    async def check(self) -> bool:
+        """Run the check once, within its timeout."""
+        ...
+
+
+class HttpProbe:
+    """GET a URL."""
+
+    def __init__(self, url: str, timeout: float) -> None:
+        self.url = url
+        self.timeout = timeout
+
+    async def check(self) -> bool:
+        """Whether the URL answers 2xx/3xx."""
+        return await asyncio.to_thread(http_ok, self.url, self.timeout)
+
+
+class LivelinessProbe:
+    """Ask Zenoh whether a liveliness token is declared."""
+
+    def __init__(self, key: str, timeout: float, client: LivelinessClient) -> None:
+        self.key = key
+        self.timeout = timeout
+        self.client = client
+
+    async def check(self) -> bool:
+        """Whether the token is alive."""
+        return await asyncio.to_thread(self.client.alive, self.key, self.timeout)
+
+
+class CommandProbe:
+    """Run docker's ``["CMD", ...]`` or ``["CMD-SHELL", "..."]``; exit 0 is healthy."""
+
+    def __init__(
+        self, test: Sequence[str], timeout: float, env: Mapping[str, str], cwd: Path
+    ) -> None:
+        if test[0] == "CMD-SHELL":
+            self.argv = ["/bin/sh", "-c", test[1]]
+        else:
+            self.argv = list(test[1:])
+        self.timeout = timeout
+        self.env = dict(env)
+        self.cwd = cwd
+
+    async def check(self) -> bool:
+        """Whether the command exits 0 in time."""
+        try:
+            proc = await spawn(self.argv, env=self.env, cwd=self.cwd, capture=False)
+        except OSError as exc:
+            log.debug("health command %s: %s", self.argv, exc)
+            return False
+        try:
+            return await asyncio.wait_for(proc.wait(), self.timeout) == 0
+        except TimeoutError:
+            return False
+        finally:
+            if proc.returncode is None:
+                proc.kill_group()
+                await proc.wait()
+
+
+def make_probe(
+    spec: HealthSpec,
+    *,
+    liveliness: LivelinessClient | None,
+    env: Mapping[str, str],
+    cwd: Path,
+) -> Probe:
+    """The probe ``spec`` describes (a liveliness probe needs ``liveliness``)."""
+    if spec.kind == "http":
+        return HttpProbe(spec.target, spec.timeout)
+    if spec.kind == "liveliness":
+        if liveliness is None:
+            raise ValueError("a liveliness probe needs a LivelinessClient")
+        return LivelinessProbe(spec.target, spec.timeout, liveliness)
+    return CommandProbe(spec.command, spec.timeout, env, cwd)
