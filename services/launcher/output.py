@@ -11,6 +11,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import os
+import queue
 import threading
 from collections.abc import Iterable
 from pathlib import Path
@@ -56,23 +57,54 @@ class ServiceLog:
 
 
 class Console:
-    """The launcher's stdout, shared by every service; a closed pipe silences it."""
+    """The launcher's stdout, shared by every service.
 
-    def __init__(self, stream: TextIO) -> None:
+    Lines are queued and written by a thread, so a slow or paused terminal (or
+    an unread pipe) never stalls the supervisor; past ``capacity`` queued lines
+    new ones are dropped from the console (never from the files) and counted.
+    A closed pipe silences it.
+    """
+
+    def __init__(self, stream: TextIO, capacity: int = 10000) -> None:
         self.stream = stream
-        self._lock = threading.Lock()
+        self._queue: queue.Queue[str | None] = queue.Queue(maxsize=capacity)
+        self._dropped = 0
         self._dead = False
+        self._thread = threading.Thread(target=self._drain, name="console", daemon=True)
+        self._thread.start()
 
     def write(self, text: str) -> None:
-        """Write and flush, unless the reader went away."""
+        """Queue ``text`` for the console."""
         if self._dead:
             return
-        with self._lock:
+        try:
+            self._queue.put_nowait(text)
+        except queue.Full:
+            self._dropped += 1
+
+    def _drain(self) -> None:
+        while True:
+            text = self._queue.get()
+            if text is None:
+                return
+            if self._dropped:
+                dropped, self._dropped = self._dropped, 0
+                text = f"[wingman: {dropped} lines not shown; the log files have them]\n" + text
             try:
                 self.stream.write(text)
                 self.stream.flush()
             except (BrokenPipeError, ValueError, OSError):
                 self._dead = True
+
+    def close(self, timeout: float = 2.0) -> None:
+        """Write what is queued (for up to ``timeout`` s) and stop the thread."""
+        if not self._thread.is_alive():
+            return
+        try:
+            self._queue.put(None, timeout=timeout)
+        except queue.Full:
+            return
+        self._thread.join(timeout)
 
 
 class LogRouter:
@@ -114,7 +146,8 @@ class LogRouter:
         return log
 
     def close(self) -> None:
-        """Close every file."""
+        """Flush the console and close every file."""
+        self.console.close()
         for log in self._logs.values():
             log.close()
 

@@ -211,14 +211,14 @@ class Runner:
             delay = min(limits.backoff * (2**step), limits.backoff_max)
             step += 1
             log.warning(
-                "%s %s after %.1f s; restart %d in %.1f s",
+                "%s %s after %.1f s; restart %d in %.3g s",
                 spec.name,
                 describe_exit(code),
                 ran_for,
                 self.restarts + 1,
                 delay,
             )
-            self._set(RESTARTING, f"{describe_exit(code)}; restarting in {delay:.1f} s")
+            self._set(RESTARTING, f"{describe_exit(code)}; restarting in {delay:.3g} s")
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(self.stop_requested.wait(), delay)
             if self.stop_requested.is_set():

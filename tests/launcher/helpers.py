@@ -86,6 +86,14 @@ def prog(tmp: Path, *args: str) -> str:
     return "[" + ", ".join(f'"{p}"' for p in parts) + "]"
 
 
+def svc(work: Path, name: str, *args: str) -> str:
+    """The test program as service ``name``: journal ``work/journal``, pid in ``work/NAME.pid``."""
+    pidfile = str(work / f"{name}.pid")
+    return prog(
+        work, "--name", name, "--journal", str(work / "journal"), "--pidfile", pidfile, *args
+    )
+
+
 def make_plan(
     compose_file: Path,
     *,

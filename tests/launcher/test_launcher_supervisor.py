@@ -6,6 +6,7 @@ import asyncio
 import io
 import json
 import logging
+import re
 import textwrap
 import time
 from collections.abc import Callable, Iterator
@@ -67,6 +68,12 @@ def restart_delays(path: Path) -> list[float]:
     return [b - a for a, b in zip(exits, begins[1:], strict=False)]
 
 
+def logged_delays(caplog: pytest.LogCaptureFixture) -> list[float]:
+    """The delays of the launcher's ``restart N in D s`` lines."""
+    found = (re.search(r"; restart \d+ in ([\d.]+) s$", r.getMessage()) for r in caplog.records)
+    return [float(m[1]) for m in found if m]
+
+
 def test_dependency_order_then_reverse_order_stop(work: Path) -> None:
     j = work / "journal"
     sup = supervisor(
@@ -95,8 +102,10 @@ def test_dependency_order_then_reverse_order_stop(work: Path) -> None:
         return await run_until(task, 15)
 
     assert asyncio.run(scenario()) == 0
-    order = starts(j)
-    assert order.index("router") < order.index("b") < order.index("c")
+    # service_started: a dependent is started once its dependency's process is (not once
+    # that program got going), so the order to check is the launcher's, not the journal's.
+    began = {name: r.started_at or 0.0 for name, r in sup.runners.items()}
+    assert began["router"] < began["b"] < began["c"]
     stops = terms(j)
     assert stops.index("c") < stops.index("b") < stops.index("router")
     assert {r.state for r in sup.runners.values()} == {"stopped"}
@@ -106,26 +115,14 @@ def test_http_health_gates_the_dependent(work: Path) -> None:
     j = work / "journal"
     ready = work / "web-ready"
     port = free_port()
+    opening = ["--http", str(port), "--http-delay", "0.6", "--ready-file", str(ready)]
+    web = prog(work, "--name", "web", "--journal", str(j), *opening)
     sup = supervisor(
         work,
         f"""
         services:
           web:
-            command: {
-            prog(
-                work,
-                "--name",
-                "web",
-                "--journal",
-                str(j),
-                "--http",
-                str(port),
-                "--http-delay",
-                "0.6",
-                "--ready-file",
-                str(ready),
-            )
-        }
+            command: {web}
             healthcheck:
               http: "http://127.0.0.1:{port}/healthz"
               start_interval: 50ms
@@ -170,27 +167,15 @@ def zenoh_router() -> Iterator[str]:
 
 def test_liveliness_health_gates_the_dependent(work: Path, zenoh_router: str) -> None:
     j = work / "journal"
+    token = ["--liveliness", "${prefix}/alive/gw/${drone}", "--liveliness-delay", "0.4"]
+    gw = prog(work, "--name", "gw-${drone}", "--journal", str(j), "--connect", zenoh_router, *token)
     sup = supervisor(
         work,
         f"""
         services:
           gw-${{drone}}:
             x-wingman: {{per_drone: true}}
-            command: {
-            prog(
-                work,
-                "--name",
-                "gw-${drone}",
-                "--journal",
-                str(j),
-                "--liveliness",
-                "${prefix}/alive/gw/${drone}",
-                "--connect",
-                zenoh_router,
-                "--liveliness-delay",
-                "0.4",
-            )
-        }
+            command: {gw}
             healthcheck: {{liveliness: "gw/${{drone}}", start_interval: 50ms}}
           ctl-${{drone}}:
             x-wingman: {{per_drone: true}}
@@ -247,22 +232,21 @@ def test_crash_restart_backoff_then_give_up(work: Path, caplog: pytest.LogCaptur
     gave_up = [r for r in caplog.records if "giving up on crasher" in r.getMessage()]
     assert gave_up and gave_up[0].levelno == logging.ERROR
     assert "needs-it depends on it being healthy" in gave_up[0].getMessage()
-    restarts = [
-        r for r in caplog.records if "restart" in r.getMessage() and "in 0." in r.getMessage()
-    ]
-    assert len(restarts) == 3
+    assert logged_delays(caplog) == [0.2, 0.4, 0.5]
 
 
-def test_backoff_resets_after_a_long_enough_run(work: Path) -> None:
+def test_backoff_resets_after_a_long_enough_run(
+    work: Path, caplog: pytest.LogCaptureFixture
+) -> None:
     j = work / "journal"
+    flaky = prog(work, "--name", "flaky", "--journal", str(j), "--exit", "1", "--after", "0.3")
+    caplog.set_level(logging.INFO, logger="wingman.launcher")
     sup = supervisor(
         work,
         f"""
         services:
           flaky:
-            command: {
-            prog(work, "--name", "flaky", "--journal", str(j), "--exit", "1", "--after", "0.3")
-        }
+            command: {flaky}
             restart: always
             x-wingman:
               restart: {{max_restarts: 2, backoff: 0.3s, reset_after: 0.25s}}
@@ -270,9 +254,9 @@ def test_backoff_resets_after_a_long_enough_run(work: Path) -> None:
     )
     asyncio.run(run_until(sup.run(), 20))
     assert len(starts(j)) == 3
-    delays = restart_delays(j)
-    # Each run lasted 0.3 s > reset_after, so every delay is the first one (0.3 s), not 0.6.
-    assert all(0.3 <= d < 0.5 for d in delays), delays
+    # Each run lasted 0.3 s > reset_after, so every delay is the first one, not 0.6 s.
+    assert logged_delays(caplog) == [0.3, 0.3]
+    assert all(d >= 0.3 for d in restart_delays(j))
 
 
 def test_restart_policies_no_and_clean_exit(work: Path) -> None:
@@ -302,23 +286,22 @@ def test_sigkill_after_grace_for_what_ignores_sigterm(
 ) -> None:
     j = work / "journal"
     grandchild = work / "grandchild.pid"
+    stubborn = prog(
+        work,
+        "--name",
+        "stubborn",
+        "--journal",
+        str(j),
+        "--ignore-term",
+        "--grandchild",
+        str(grandchild),
+    )
     sup = supervisor(
         work,
         f"""
         services:
           stubborn:
-            command: {
-            prog(
-                work,
-                "--name",
-                "stubborn",
-                "--journal",
-                str(j),
-                "--ignore-term",
-                "--grandchild",
-                str(grandchild),
-            )
-        }
+            command: {stubborn}
         """,
         grace=0.5,
     )
@@ -409,4 +392,5 @@ def test_colour_prefix(work: Path) -> None:
     console = io.StringIO()
     router = LogRouter(["a", "bb"], console=console, colour=True, state_logs=None)
     router.for_service("a").line("x")
+    router.close()
     assert console.getvalue() == "\033[36ma \033[0m | x\n"

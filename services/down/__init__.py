@@ -1,0 +1,1 @@
+"""``wingman down``: see :mod:`services.launcher.cmd_down`."""

@@ -1,0 +1,203 @@
+"""``wingman up``: start the process graph of a compose file and supervise it.
+
+Services start in dependency order, each once its dependencies are started or
+healthy; their output is shown with their names and kept per service in the
+run-state directory (``wingman logs``); ``wingman ps`` shows their state.
+Ctrl-C, SIGTERM or ``wingman down`` stop the graph in reverse order; unless
+``--sim``, the API is first asked to land every drone. A second Ctrl-C kills.
+
+Exit status: 0 when stopped or when every service ended well; 1 when a service
+failed, was given up on or could not start; 2 for a broken compose file.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import functools
+import logging
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from services.launcher.errors import LauncherError
+from services.launcher.expand import Plan
+from services.launcher.health import DEFAULT_CONNECT
+from services.launcher.hooks import land_fleet
+from services.launcher.output import LogRouter, colour_wanted
+from services.launcher.project import add_selection_arguments, load_plan, preflight
+from services.launcher.state import RunDir, state_root
+from services.launcher.supervisor import Supervisor, SupervisorOptions
+from shared.errors import ConfigError, WingmanError
+
+log = logging.getLogger("wingman.launcher")
+
+ENV_CONNECT = "WINGMAN_ZENOH_CONNECT"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """``wingman up``'s options."""
+    parser.description = __doc__.split("\n\n")[0] if __doc__ else None
+    add_selection_arguments(parser)
+    parser.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        help=f"Zenoh router for liveliness healthchecks, repeatable (env {ENV_CONNECT}; "
+        f"default {DEFAULT_CONNECT})",
+    )
+    parser.add_argument(
+        "--api-url",
+        metavar="URL",
+        help="the REST API asked to land the fleet before a stop (default: x-wingman.api_url, "
+        "else http://127.0.0.1:8000)",
+    )
+    parser.add_argument(
+        "--grace",
+        type=float,
+        default=5.0,
+        metavar="SECONDS",
+        help="time between SIGTERM and SIGKILL when stopping (default 5)",
+    )
+    parser.add_argument("--log-dir", metavar="DIR", help="also keep one log file per service here")
+    parser.add_argument("--no-color", action="store_true", help="no colours in the output")
+    parser.add_argument(
+        "--dry-run", action="store_true", help="check and print the expanded graph; start nothing"
+    )
+
+
+def connect_endpoints(args: argparse.Namespace) -> list[str]:
+    """``--connect``, else ``$WINGMAN_ZENOH_CONNECT``, else the default."""
+    if args.connect:
+        return list(args.connect)
+    env = os.environ.get(ENV_CONNECT)
+    if env:
+        return [e.strip() for e in env.split(",") if e.strip()]
+    return [DEFAULT_CONNECT]
+
+
+def describe(plan: Plan) -> str:
+    """The expanded graph, one service a line, in start order."""
+    lines = [f"project {plan.project}: {len(plan.services)} services ({plan.compose_path})"]
+    for spec in plan.services.values():
+        deps = ", ".join(
+            f"{d}{' (healthy)' if c == 'service_healthy' else ''}"
+            for d, c in spec.depends_on.items()
+        )
+        health = f"  health: {spec.health.kind} {spec.health.target}" if spec.health else ""
+        lines.append(f"  {spec.name}: {' '.join(spec.argv)}")
+        if deps:
+            lines.append(f"    after: {deps}")
+        if health:
+            lines.append(f"  {health}")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    """``wingman up``."""
+    try:
+        compose, plan = load_plan(args)
+        preflight(compose, plan, os.environ)
+    except ConfigError as exc:
+        print(f"wingman up: {exc}", file=sys.stderr)
+        return 2
+    except WingmanError as exc:
+        print(f"wingman up: {exc}", file=sys.stderr)
+        return 2
+    if args.dry_run:
+        print(describe(plan))
+        return 0
+    if not plan.services:
+        print("wingman up: no service is enabled (check profiles and --sim)", file=sys.stderr)
+        return 2
+    rundir = RunDir(state_root(args.state_dir), plan.project)
+    try:
+        rundir.acquire()
+    except LauncherError as exc:
+        print(f"wingman up: {exc}", file=sys.stderr)
+        return 1
+    try:
+        return asyncio.run(_up(plan, args, rundir))
+    finally:
+        rundir.release()
+
+
+async def _up(plan: Plan, args: argparse.Namespace, rundir: RunDir) -> int:
+    loop = asyncio.get_running_loop()
+    names = list(plan.services)
+    rundir.reset_logs(names)
+    logs = LogRouter(
+        names,
+        console=sys.stdout,
+        colour=colour_wanted(sys.stdout, False if args.no_color else None),
+        state_logs=rundir.log_dir,
+        log_dir=Path(args.log_dir) if args.log_dir else None,
+    )
+    meta: dict[str, Any] = {
+        "project": plan.project,
+        "compose_file": str(plan.compose_path.resolve()),
+        "launcher_pid": os.getpid(),
+        "started_at": time.time(),
+        "sim": bool(args.sim),
+        "prefix": plan.prefix,
+        "drones": list(plan.drones),
+        "log_dir": str(rundir.log_dir),
+    }
+
+    def write(snapshot: dict[str, Any]) -> None:
+        rundir.write({**meta, "running": True, "updated_at": time.time(), **snapshot})
+
+    async def land() -> None:
+        await asyncio.to_thread(land_fleet, plan.api_url)
+
+    supervisor = Supervisor(
+        plan,
+        logs=logs,
+        options=SupervisorOptions(
+            grace=args.grace,
+            environ=dict(os.environ),
+            zenoh_connect=connect_endpoints(args),
+            before_stop=None if args.sim else land,
+        ),
+        on_change=write,
+    )
+    for service, dependency in plan.dropped:
+        log.info(
+            "%s: dependency %s is not enabled (profiles); not waiting for it", service, dependency
+        )
+    signals = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+    for sig in signals:
+        loop.add_signal_handler(sig, functools.partial(_on_signal, supervisor, sig))
+    write(supervisor.snapshot())
+    log.info("project %s: starting %d services", plan.project, len(names))
+    try:
+        code = await supervisor.run()
+    finally:
+        for sig in signals:
+            loop.remove_signal_handler(sig)
+        logs.close()
+        rundir.write(
+            {
+                **meta,
+                "running": False,
+                "updated_at": time.time(),
+                "ended_at": time.time(),
+                **supervisor.snapshot(),
+            }
+        )
+    return code
+
+
+def _on_signal(supervisor: Supervisor, sig: signal.Signals) -> None:
+    if not supervisor.stop.is_set():
+        log.info("%s: stopping the graph", sig.name)
+    supervisor.request_stop()
+
+
+if __name__ == "__main__":
+    from services.launcher.standalone import main as _standalone
+
+    sys.exit(_standalone("wingman up", configure, run))

@@ -1,0 +1,1 @@
+"""``wingman logs``: see :mod:`services.launcher.cmd_logs`."""

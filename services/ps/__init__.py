@@ -1,0 +1,1 @@
+"""``wingman ps``: see :mod:`services.launcher.cmd_ps`."""
