@@ -1,0 +1,1 @@
+"""``wingman compose``: see :mod:`services.launcher.cmd_compose`."""

@@ -1,0 +1,1 @@
+"""``wingman health``: see :mod:`services.launcher.cmd_health`."""
