@@ -16,10 +16,13 @@ import urllib.error
 import urllib.request
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Protocol
 
 from services.launcher.expand import HealthSpec
 from services.launcher.process import spawn
+
+if TYPE_CHECKING:
+    import zenoh
 
 log = logging.getLogger("wingman.launcher.health")
 
@@ -41,12 +44,12 @@ class LivelinessClient:
 
     def __init__(self, connect: Sequence[str]) -> None:
         self.connect = list(connect) or [DEFAULT_CONNECT]
-        self._session: Any = None
+        self._session: zenoh.Session | None = None
         self._lock = threading.Lock()
         self._closed = False
         self._warned = False
 
-    def _open(self) -> Any:
+    def _open(self) -> zenoh.Session:
         import zenoh  # only a launcher with a liveliness check pays for the import
 
         conf = zenoh.Config()
@@ -55,7 +58,7 @@ class LivelinessClient:
         conf.insert_json5("scouting/multicast/enabled", "false")
         return zenoh.open(conf)
 
-    def session(self) -> Any:
+    def session(self) -> zenoh.Session | None:
         """The session, opening it if needed; None while no router answers."""
         with self._lock:
             if self._closed:

@@ -31,7 +31,7 @@ from services.launcher.output import LogRouter, colour_wanted
 from services.launcher.project import add_selection_arguments, load_plan, preflight
 from services.launcher.state import RunDir, state_root
 from services.launcher.supervisor import Supervisor, SupervisorOptions
-from shared.errors import ConfigError, WingmanError
+from shared.errors import WingmanError
 
 log = logging.getLogger("wingman.launcher")
 
@@ -40,7 +40,10 @@ ENV_CONNECT = "WINGMAN_ZENOH_CONNECT"
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """``wingman up``'s options."""
-    parser.description = __doc__.split("\n\n")[0] if __doc__ else None
+    parser.description = (
+        "Start the process graph of a compose file and supervise it; "
+        "Ctrl-C or `wingman down` stops it in reverse dependency order."
+    )
     add_selection_arguments(parser)
     parser.add_argument(
         "--connect",
@@ -96,19 +99,30 @@ def describe(plan: Plan) -> str:
     return "\n".join(lines)
 
 
+def child_environ() -> dict[str, str]:
+    """The environment services start from: ours, with this interpreter's ``bin``
+    directory first on PATH, so that a virtualenv's ``wingman`` is found even
+    when the virtualenv is not activated."""
+    env = dict(os.environ)
+    bindir = os.path.dirname(sys.executable)
+    path = env.get("PATH", os.defpath).split(os.pathsep)
+    if bindir and bindir not in path:
+        env["PATH"] = os.pathsep.join([bindir, *path])
+    return env
+
+
 def run(args: argparse.Namespace) -> int:
     """``wingman up``."""
+    environ = child_environ()
     try:
         compose, plan = load_plan(args)
-        preflight(compose, plan, os.environ)
-    except ConfigError as exc:
-        print(f"wingman up: {exc}", file=sys.stderr)
-        return 2
-    except WingmanError as exc:
+        if args.dry_run:
+            print(describe(plan))
+        preflight(compose, plan, environ)
+    except WingmanError as exc:  # ConfigError included: file, line and problem
         print(f"wingman up: {exc}", file=sys.stderr)
         return 2
     if args.dry_run:
-        print(describe(plan))
         return 0
     if not plan.services:
         print("wingman up: no service is enabled (check profiles and --sim)", file=sys.stderr)
@@ -158,7 +172,7 @@ async def _up(plan: Plan, args: argparse.Namespace, rundir: RunDir) -> int:
         logs=logs,
         options=SupervisorOptions(
             grace=args.grace,
-            environ=dict(os.environ),
+            environ=child_environ(),
             zenoh_connect=connect_endpoints(args),
             before_stop=None if args.sim else land,
         ),
