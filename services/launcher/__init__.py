@@ -1,8 +1,11 @@
 """``wingman up``: the compose-style launcher that runs the Wingman process graph.
 
-Modules: ``compose`` (the file), ``expand`` (per-drone expansion), ``health``
-(probes), ``process`` and ``sentinel`` (children that never outlive us),
-``supervisor`` (lifecycle), ``output`` (log lines), ``state`` (what ``ps``,
-``down`` and ``logs`` read), ``main`` (``up``), ``cmd_*`` (the other commands),
-``docker`` (``compose --docker``).
+The file: ``yaml_lines`` (YAML with line numbers), ``interpolate`` (``${...}``),
+``compose`` (the checked model), ``expand`` (profiles and per-drone expansion),
+``project`` (options to a plan). Running it: ``process`` and ``sentinel``
+(children that never outlive the launcher), ``health`` (probes),
+``supervisor`` (lifecycle), ``output`` (log lines), ``hooks`` (land the fleet),
+``state`` (what ``ps``, ``down`` and ``logs`` read). Commands: ``main``
+(``up``), ``cmd_ps``, ``cmd_down``, ``cmd_logs``, ``cmd_compose`` (with
+``docker``), ``cmd_health``; ``standalone`` runs any of them without the CLI.
 """
