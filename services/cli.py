@@ -21,6 +21,12 @@ from collections.abc import Sequence
 #: subcommand -> (module, one-line help)
 ROLES: dict[str, tuple[str, str]] = {
     "router": ("services.router.main", "run a Zenoh router (a Python session in router mode)"),
+    "up": ("services.launcher.main", "start the whole graph from deploy/compose.yaml"),
+    "ps": ("services.ps.main", "list the running graph's services"),
+    "down": ("services.down.main", "stop a running graph"),
+    "logs": ("services.logs.main", "show or follow one service's log"),
+    "compose": ("services.compose.main", "print the graph, or write a docker compose file"),
+    "health": ("services.health.main", "check one liveliness token or HTTP URL"),
 }
 
 

@@ -5,7 +5,8 @@ Shared by ``wingman up`` and ``wingman compose``; ``ps``, ``down`` and
 
 Precedence, highest first:
 
-* compose file: ``-f``, ``$WINGMAN_COMPOSE_FILE``, ``./wingman.compose.yaml``;
+* compose file: ``-f``, ``$WINGMAN_COMPOSE_FILE``, ``./deploy/compose.yaml``, then the
+  checkout's own ``deploy/compose.yaml``;
 * project name: ``-p``, the file's ``name:``, the file's directory name;
 * fleet file (``${fleet}``): ``--fleet``, ``$WINGMAN_FLEET``, ``x-wingman.fleet``
   (relative to the compose file), ``config/fleet.yaml`` in the project directory;
@@ -31,7 +32,9 @@ from services.launcher.state import RunDir, projects, state_root
 from services.launcher.yaml_lines import Problem
 from shared.errors import ConfigError
 
-DEFAULT_COMPOSE_FILES = ("wingman.compose.yaml", "wingman.compose.yml")
+DEFAULT_COMPOSE_FILES = ("deploy/compose.yaml",)
+#: The checkout's own graph, used when the working directory has none.
+CHECKOUT_COMPOSE_FILE = Path(__file__).resolve().parents[2] / "deploy" / "compose.yaml"
 ENV_COMPOSE_FILE = "WINGMAN_COMPOSE_FILE"
 ENV_FLEET = "WINGMAN_FLEET"
 ENV_PREFIX = "WINGMAN_PREFIX"
@@ -112,6 +115,8 @@ def compose_path(file: str | None) -> Path:
     for name in DEFAULT_COMPOSE_FILES:
         if Path(name).is_file():
             return Path(name)
+    if CHECKOUT_COMPOSE_FILE.is_file():
+        return CHECKOUT_COMPOSE_FILE
     raise LauncherError(
         f"no compose file: none of {', '.join(DEFAULT_COMPOSE_FILES)} here; pass -f FILE"
     )

@@ -339,6 +339,6 @@ def test_durations() -> None:
 
 def test_the_shipped_compose_file_is_valid() -> None:
     root = Path(__file__).resolve().parents[2]
-    compose = load_compose(root / "wingman.compose.yaml")
+    compose = load_compose(root / "deploy" / "compose.yaml")
     assert "router" in compose.model.services
     assert compose.model.services["gateway-${drone}"].x_wingman.per_drone

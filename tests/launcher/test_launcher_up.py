@@ -29,6 +29,7 @@ def env() -> dict[str, str]:
     e = dict(os.environ)
     e["PYTHONPATH"] = str(ROOT) + os.pathsep + e.get("PYTHONPATH", "")
     e.pop("WINGMAN_STATE_DIR", None)
+    e["WINGMAN_COMPOSE_FILE"] = "wingman.compose.yaml"  # each test's own, in its cwd
     return e
 
 

@@ -11,7 +11,7 @@ name: wingman
 
 x-wingman:
   prefix: wingman
-  fleet: config/fleet.yaml
+  fleet: ../config/fleet.yaml   # relative to this file
   api_url: http://127.0.0.1:8000
   restart: {max_restarts: 5, window: 60s, backoff: 0.5s, backoff_max: 8s, reset_after: 10s}
 
@@ -30,10 +30,10 @@ services:
     healthcheck: {liveliness: "sim/*", start_period: 5s}
 
   mocap:
-    profiles: [real]
     command: wingman mocap --config ${fleet} --prefix ${prefix}
     depends_on:
       router: {condition: service_healthy}
+      sim: {condition: service_healthy}   # the simulated arena serves NatNet; dropped when off
     restart: on-failure
     healthcheck: {liveliness: "mocap/*", start_period: 5s}
 
@@ -64,6 +64,7 @@ services:
   record:
     profiles: [record]
     command: wingman record --config ${fleet} --prefix ${prefix}
+    working_dir: ..                       # recordings go to runs/ in the checkout
     depends_on:
       router: {condition: service_healthy}
     restart: on-failure
