@@ -11,6 +11,7 @@ import os
 from pathlib import Path
 from typing import Annotated, Literal, Self
 
+import platformdirs
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from shared.config_file import load_model
@@ -169,6 +170,47 @@ class ControlConfig(Section):
         return math.radians(self.yaw_tolerance_deg)
 
 
+ENV_API_TOKEN = "WINGMAN_API_TOKEN"
+
+
+class ApiConfig(Section):
+    """The REST API (`wingman api`)."""
+
+    host: str = Field(
+        default="127.0.0.1", description="address to bind; a non-loopback one needs a token"
+    )
+    port: Port = Field(default=8000, description="TCP port to bind")
+    token: str | None = Field(
+        default=None,
+        min_length=16,
+        description=f"bearer token of every mutating route; env {ENV_API_TOKEN} overrides it "
+        "(prefer the environment to writing a secret here)",
+    )
+    db_path: Path | None = Field(
+        default=None,
+        description="SQLite file of assignments and the audit log "
+        "(default: the user data dir's wingman/wingman.sqlite3)",
+    )
+    cors_origins: list[str] = Field(
+        default_factory=list, description="origins allowed by CORS; empty turns CORS off"
+    )
+    stream_rate_hz: float = Field(
+        default=20.0, gt=0, le=1000, description="most frames a second on the WebSocket stream"
+    )
+
+    @property
+    def effective_token(self) -> str | None:
+        """The token in force: the environment's, else the file's."""
+        return os.environ.get(ENV_API_TOKEN) or self.token
+
+    @property
+    def effective_db_path(self) -> Path:
+        """The SQLite file in force."""
+        if self.db_path is not None:
+            return self.db_path
+        return platformdirs.user_data_path("wingman") / "wingman.sqlite3"
+
+
 class Fleet(Section):
     """The whole fleet file."""
 
@@ -176,6 +218,7 @@ class Fleet(Section):
     drones: list[DroneConfig] = Field(default_factory=list)
     bodies: list[BodyConfig] = Field(default_factory=list)
     control: ControlConfig = Field(default_factory=ControlConfig)
+    api: ApiConfig = Field(default_factory=ApiConfig)
 
     @model_validator(mode="after")
     def _unique(self) -> Self:
