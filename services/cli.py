@@ -21,6 +21,14 @@ from collections.abc import Sequence
 #: subcommand -> (module, one-line help)
 ROLES: dict[str, tuple[str, str]] = {
     "router": ("services.router.main", "run a Zenoh router (a Python session in router mode)"),
+    "api": ("services.api.main", "serve the REST API (formations, drones, commands, stream)"),
+    "formation": ("services.client.formation", "set, list or clear formations through the API"),
+    "status": ("services.client.status", "show the fleet as a table, through the API"),
+    "takeoff": ("services.client.command", "tell drones to take off, through the API"),
+    "land": ("services.client.command", "tell drones (or --all) to land, through the API"),
+    "hover": ("services.client.command", "tell drones (or --all) to hover, through the API"),
+    "emergency": ("services.client.command", "cut the motors of drones (or --all), via the API"),
+    "reset": ("services.client.command", "reset drones' emergency state, through the API"),
 }
 
 

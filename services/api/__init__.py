@@ -1,0 +1,1 @@
+"""``wingman api``: the REST API of the fleet (FastAPI)."""

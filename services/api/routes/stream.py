@@ -1,0 +1,84 @@
+"""``/api/v1/stream``: a WebSocket of poses, telemetry and formation statuses.
+
+Each frame holds the messages received since the previous frame (the latest
+per body and kind, so bursts coalesce), and frames go out at most ``rate_hz``
+a second (the server's ``api.stream_rate_hz`` caps it). A frame with nothing
+new is not sent. Frames look like::
+
+    {"type": "frame", "stamp_ns": ..., "poses": [BodyPose, ...],
+     "telemetry": [Telemetry, ...], "statuses": [FormationStatus, ...]}
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import time
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Query, WebSocket, WebSocketDisconnect
+
+from services.api.deps import Context
+from services.api.live import Seen, Snapshot
+
+router = APIRouter(tags=["stream"])
+
+
+def frame_since(
+    snap: Snapshot, sent: dict[tuple[str, str], int], bodies: set[str] | None
+) -> dict[str, Any] | None:
+    """What changed since ``sent`` (updated in place); None when nothing did."""
+    out: dict[str, list[dict[str, Any]]] = {"poses": [], "telemetry": [], "statuses": []}
+    tables: dict[str, dict[str, Seen[Any]]] = {
+        "poses": snap.poses,
+        "telemetry": snap.telemetry,
+        "statuses": snap.statuses,
+    }
+    for kind, table in tables.items():
+        for body, seen in table.items():
+            if bodies is not None and body not in bodies:
+                continue
+            if sent.get((kind, body)) == seen.received_ns:
+                continue
+            sent[(kind, body)] = seen.received_ns
+            out[kind].append(seen.message.model_dump(mode="json"))
+    if not any(out.values()):
+        return None
+    return {"type": "frame", "stamp_ns": time.time_ns(), **out}
+
+
+async def _until_closed(ws: WebSocket) -> None:
+    while True:
+        message = await ws.receive()
+        if message["type"] == "websocket.disconnect":
+            return
+
+
+@router.websocket("/stream")
+async def stream(
+    ws: WebSocket,
+    ctx: Context,
+    rate_hz: Annotated[float | None, Query(gt=0, description="frames a second, at most")] = None,
+    bodies: Annotated[
+        str | None, Query(description="comma-separated body ids; all if unset")
+    ] = None,
+) -> None:
+    """Stream what the API hears, rate-limited."""
+    limit = ctx.settings.stream_rate_hz
+    period = 1.0 / min(rate_hz or limit, limit)
+    wanted = {b for b in bodies.split(",") if b} if bodies else None
+    await ws.accept()
+    closed = asyncio.create_task(_until_closed(ws))
+    sent: dict[tuple[str, str], int] = {}
+    try:
+        while not closed.done():
+            frame = frame_since(ctx.live.state.snapshot(), sent, wanted)
+            if frame is not None:
+                await ws.send_json(frame)
+            await asyncio.wait({closed}, timeout=period)
+    except WebSocketDisconnect:
+        pass
+    finally:
+        closed.cancel()
+        with contextlib.suppress(asyncio.CancelledError, WebSocketDisconnect, RuntimeError):
+            await closed

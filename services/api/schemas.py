@@ -1,0 +1,170 @@
+"""What the REST API accepts and returns, beyond the shared message models."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from shared.fleet import BodyConfig, DroneConfig
+from shared.models import (
+    BodyPose,
+    FlightCommand,
+    FormationAssignment,
+    FormationSpec,
+    FormationStatus,
+    Side,
+    Telemetry,
+)
+from shared.models.base import BodyId
+
+
+class Out(BaseModel):
+    """Base of the response models."""
+
+    model_config = ConfigDict(extra="forbid")
+
+
+# --- errors -------------------------------------------------------------------------------
+
+
+class ErrorItem(Out):
+    """One problem: where it is and what is wrong."""
+
+    loc: list[str | int] = Field(description="path to the input at fault, e.g. ['body', 'side']")
+    msg: str = Field(description="what is wrong, in words")
+    type: str = Field(description="a stable code for the kind of problem")
+
+
+class ErrorBody(Out):
+    """Every error response."""
+
+    detail: list[ErrorItem]
+
+
+# --- formations ---------------------------------------------------------------------------
+
+
+class BatchItem(BaseModel):
+    """One drone of a batch: its new spec, or null to clear it."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    drone: BodyId
+    spec: FormationSpec | None = Field(description="the formation to hold; null clears it")
+
+
+class WarningOut(Out):
+    """Allowed, but worth a second look."""
+
+    loc: list[str | int]
+    msg: str
+
+
+class FormationNode(Out):
+    """A body in the formation graph, with the slaves that follow it."""
+
+    body: str
+    kind: Literal["drone", "body"]
+    side: Side | None = Field(default=None, description="its side of its master; null for a root")
+    shape: str | None = Field(default=None, description="its shape; null for a root")
+    revision: int | None = Field(default=None, description="its assignment's revision")
+    slaves: list[FormationNode] = Field(default_factory=list)
+
+
+class FormationGraph(Out):
+    """Every assignment, as chains from the roots."""
+
+    roots: list[FormationNode] = Field(description="trees, one per body that follows nothing")
+    chains: list[list[str]] = Field(description="every root -> ... -> last-slave path")
+    depth: int = Field(ge=0, description="links in the longest chain")
+    unassigned: list[str] = Field(description="fleet drones that neither follow nor lead")
+    assignments: dict[str, FormationAssignment]
+
+
+class ChangeOut(Out):
+    """What a request does (or would do) to one drone."""
+
+    drone: str
+    action: Literal["set", "clear", "unchanged"]
+    revision: int | None = Field(description="the revision after the change, if it has one")
+    assignment: FormationAssignment | None = Field(
+        description="the assignment after the change (a dry run shows revision it would get)"
+    )
+
+
+class FormationPlanOut(Out):
+    """The result of a batch, or of a dry run."""
+
+    dry_run: bool
+    applied: bool
+    changes: list[ChangeOut]
+    warnings: list[WarningOut]
+    graph: FormationGraph
+
+
+# --- drones -------------------------------------------------------------------------------
+
+
+class PoseSeen(Out):
+    message: BodyPose
+    age_s: float = Field(ge=0, description="s since this API received it")
+
+
+class TelemetrySeen(Out):
+    message: Telemetry
+    age_s: float = Field(ge=0, description="s since this API received it")
+
+
+class StatusSeen(Out):
+    message: FormationStatus
+    age_s: float = Field(ge=0, description="s since this API received it")
+
+
+class ServiceOut(Out):
+    """A process that holds a liveliness token."""
+
+    role: str
+    id: str
+    key: str
+    alive_for_s: float = Field(ge=0, description="s since this API first saw the token")
+
+
+class DroneOut(Out):
+    """One drone: its configuration and everything the API last heard of it."""
+
+    id: str
+    config: DroneConfig
+    pose: PoseSeen | None
+    telemetry: TelemetrySeen | None
+    formation_status: StatusSeen | None
+    formation: FormationAssignment | None
+    services: list[ServiceOut]
+
+
+class CommandOut(Out):
+    """The commands sent."""
+
+    sent: list[FlightCommand]
+
+
+class FleetOut(Out):
+    """The fleet file's bodies and every live service."""
+
+    drones: list[DroneConfig]
+    bodies: list[BodyConfig]
+    services: list[ServiceOut]
+    zenoh_ready: bool
+
+
+# --- health -------------------------------------------------------------------------------
+
+
+class Health(Out):
+    status: Literal["ok"] = "ok"
+
+
+class Readiness(Out):
+    ready: bool
+    zenoh: bool = Field(description="the Zenoh session is up")
+    store: bool = Field(description="the SQLite store answers")
