@@ -1,0 +1,1 @@
+"""Command-line clients of the REST API: ``wingman formation``, ``status``, ``land``, ..."""

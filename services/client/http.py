@@ -1,0 +1,140 @@
+"""A small HTTP client of the Wingman API (standard library only).
+
+Every client role accepts ``--url`` (env ``WINGMAN_API_URL``, default
+http://127.0.0.1:8000) and ``--token`` (env ``WINGMAN_API_TOKEN``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import getpass
+import json
+import os
+import urllib.error
+import urllib.parse
+import urllib.request
+from typing import Any
+
+from shared.errors import WingmanError
+from shared.fleet import ENV_API_TOKEN
+
+ENV_API_URL = "WINGMAN_API_URL"
+DEFAULT_URL = "http://127.0.0.1:8000"
+
+
+class ApiRequestError(WingmanError):
+    """The API answered with an error; the message lists each problem and where it is."""
+
+    def __init__(self, method: str, path: str, status: int, detail: Any) -> None:
+        self.status = status
+        self.detail = detail
+        lines = []
+        if isinstance(detail, list):
+            for item in detail:
+                loc = (
+                    ".".join(str(p) for p in item.get("loc", [])) if isinstance(item, dict) else ""
+                )
+                msg = item.get("msg", item) if isinstance(item, dict) else item
+                lines.append(f"  {loc}: {msg}" if loc else f"  {msg}")
+        else:
+            lines.append(f"  {detail}")
+        super().__init__(f"{method} {path} -> HTTP {status}\n" + "\n".join(lines))
+
+
+class ApiUnreachableError(WingmanError):
+    """Nothing answered at the API's URL."""
+
+    def __init__(self, url: str, reason: object) -> None:
+        self.url = url
+        super().__init__(f"cannot reach the Wingman API at {url}: {reason}")
+
+
+class ApiClient:
+    """Calls the API; returns decoded JSON, raises ApiRequestError on an error status."""
+
+    def __init__(
+        self,
+        url: str = DEFAULT_URL,
+        token: str | None = None,
+        *,
+        actor: str | None = None,
+        timeout_s: float = 10.0,
+    ) -> None:
+        self.url = url.rstrip("/")
+        self.token = token
+        self.actor = actor
+        self.timeout_s = timeout_s
+
+    def request(
+        self,
+        method: str,
+        path: str,
+        body: Any = None,
+        query: dict[str, Any] | None = None,
+    ) -> Any:
+        """``method path``; ``body`` is sent as JSON."""
+        url = self.url + path
+        if query:
+            url += "?" + urllib.parse.urlencode(
+                {k: str(v).lower() if isinstance(v, bool) else v for k, v in query.items()}
+            )
+        data = None if body is None else json.dumps(body).encode()
+        headers = {"Accept": "application/json"}
+        if data is not None:
+            headers["Content-Type"] = "application/json"
+        if self.token:
+            headers["Authorization"] = f"Bearer {self.token}"
+        if self.actor:
+            headers["X-Wingman-Actor"] = self.actor
+        req = urllib.request.Request(url, data=data, method=method, headers=headers)
+        try:
+            with urllib.request.urlopen(req, timeout=self.timeout_s) as response:
+                text = response.read().decode()
+        except urllib.error.HTTPError as err:
+            raw = err.read().decode(errors="replace")
+            try:
+                detail = json.loads(raw).get("detail", raw)
+            except (ValueError, AttributeError):
+                detail = raw or err.reason
+            raise ApiRequestError(method, path, err.code, detail) from None
+        except (urllib.error.URLError, OSError) as err:
+            raise ApiUnreachableError(self.url, getattr(err, "reason", err)) from None
+        return json.loads(text) if text else None
+
+    def get(self, path: str, **query: Any) -> Any:
+        return self.request("GET", path, query=query or None)
+
+    def put(self, path: str, body: Any, **query: Any) -> Any:
+        return self.request("PUT", path, body, query or None)
+
+    def post(self, path: str, body: Any = None) -> Any:
+        return self.request("POST", path, body)
+
+    def delete(self, path: str) -> Any:
+        return self.request("DELETE", path)
+
+
+def add_client_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--url`` and ``--token``, shared by every client role."""
+    group = parser.add_argument_group("api")
+    group.add_argument(
+        "--url",
+        default=os.environ.get(ENV_API_URL, DEFAULT_URL),
+        help=f"the API's base URL (env {ENV_API_URL}; default {DEFAULT_URL})",
+    )
+    group.add_argument(
+        "--token",
+        default=os.environ.get(ENV_API_TOKEN),
+        help=f"the API's bearer token (env {ENV_API_TOKEN})",
+    )
+    group.add_argument("--timeout", type=float, default=10.0, help="seconds per request")
+
+
+def client_from(args: argparse.Namespace) -> ApiClient:
+    """The client the options describe; the audit log names the caller 'cli:<user>'."""
+    try:
+        user = getpass.getuser()
+    except (KeyError, OSError):
+        user = "unknown"
+    actor = "cli:" + "".join(c if c.isalnum() or c in "_.-" else "-" for c in user)[:60]
+    return ApiClient(args.url, args.token, actor=actor, timeout_s=args.timeout)
