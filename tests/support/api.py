@@ -14,6 +14,7 @@ from typing import Any
 import yaml
 
 from shared.fleet import Fleet
+from shared.models import BodyPose
 from tests.support.procs import free_port, running, wait_for, wingman_command
 
 TOKEN = "test-token-0123456789abcdef"
@@ -169,3 +170,17 @@ def problems(response: Any, status: int) -> list[tuple[tuple[Any, ...], str, str
         assert set(item) == {"loc", "msg", "type"}, item
         out.append((tuple(item["loc"]), item["msg"], item["type"]))
     return out
+
+
+def pose(body: str, seq: int = 1) -> BodyPose:
+    return BodyPose(
+        body=body,
+        frame_seq=seq,
+        stamp_ns=seq,
+        position=(1.0, 2.0, 1.5),
+        quaternion=(0.0, 0.0, 0.0, 1.0),
+        yaw=0.0,
+        segment=((1.0, 1.75, 1.5), (1.0, 2.25, 1.5)),
+        tracked=True,
+        quality="ok",
+    )
