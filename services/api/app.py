@@ -76,9 +76,7 @@ class RequestMetrics:
             route = self._template(scope)
             method = scope.get("method", "?")
             self.metrics.requests.labels(method, route, str(status)).inc()
-            self.metrics.request_seconds.labels(method, route).observe(
-                time.perf_counter() - start
-            )
+            self.metrics.request_seconds.labels(method, route).observe(time.perf_counter() - start)
 
 
 def create_app(fleet: Fleet, settings: ApiSettings, *, live: Live | None = None) -> FastAPI:

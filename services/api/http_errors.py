@@ -48,6 +48,7 @@ STATUS: tuple[tuple[type[ApiError], int], ...] = (
 )
 
 _DESCRIPTIONS = {
+    400: "the body cannot be read as JSON text",
     401: "no bearer token, or the wrong one",
     404: "an unknown drone, master body or assignment",
     409: "the change would make a cycle, a chain too deep, or two slaves on one slot",

@@ -22,13 +22,15 @@ def list_drones(drones: Drones) -> list[DroneOut]:
     return drones.all()
 
 
-@router.get("/{drone}", response_model=DroneOut, responses=responses(404))
+@router.get("/{drone}", response_model=DroneOut, responses=responses(404, 422))
 def get_drone(drone: DroneId, drones: Drones) -> DroneOut:
     """One drone."""
     return drones.one(drone)
 
 
-@router.post("/{drone}/{command}", response_model=CommandOut, responses=responses(401, 404, 503))
+@router.post(
+    "/{drone}/{command}", response_model=CommandOut, responses=responses(401, 404, 422, 503)
+)
 def command_drone(
     drone: DroneId, command: DroneCommand, commands: Commands, actor: Actor
 ) -> CommandOut:

@@ -22,7 +22,7 @@ def get_fleet(drones: Drones) -> FleetOut:
     return drones.fleet_view()
 
 
-@router.post("/{command}", response_model=CommandOut, responses=responses(401, 503))
+@router.post("/{command}", response_model=CommandOut, responses=responses(401, 422, 503))
 def command_fleet(command: FleetCommand, commands: Commands, actor: Actor) -> CommandOut:
     """Send ``land``, ``emergency`` or ``hover`` to every drone of the fleet."""
     return CommandOut(sent=commands.send_all(command, actor=actor))

@@ -26,7 +26,7 @@ def list_formations(formations: Formations) -> FormationGraph:
     return formations.graph()
 
 
-@router.put("", response_model=FormationPlanOut, responses=responses(401, 404, 409, 422, 503))
+@router.put("", response_model=FormationPlanOut, responses=responses(400, 401, 404, 409, 422, 503))
 def put_formations(
     items: Annotated[list[BatchItem], Body(max_length=MAX_BATCH)],
     formations: Formations,
@@ -45,7 +45,7 @@ def put_formations(
     return formations.apply(changes, actor=actor, dry_run=dry_run, replace=replace)
 
 
-@router.get("/{drone}", response_model=FormationAssignment, responses=responses(404))
+@router.get("/{drone}", response_model=FormationAssignment, responses=responses(404, 422))
 def get_formation(drone: DroneId, formations: Formations) -> FormationAssignment:
     """The drone's assignment."""
     return formations.get(drone)
@@ -54,7 +54,7 @@ def get_formation(drone: DroneId, formations: Formations) -> FormationAssignment
 @router.put(
     "/{drone}",
     response_model=FormationAssignment | FormationPlanOut,
-    responses=responses(401, 404, 409, 422, 503),
+    responses=responses(400, 401, 404, 409, 422, 503),
 )
 def put_formation(
     drone: DroneId,
@@ -69,7 +69,7 @@ def put_formation(
     return plan if dry_run else formations.get(drone)
 
 
-@router.delete("/{drone}", response_model=FormationPlanOut, responses=responses(401, 404, 503))
+@router.delete("/{drone}", response_model=FormationPlanOut, responses=responses(401, 404, 422, 503))
 def delete_formation(drone: DroneId, formations: Formations, actor: Actor) -> FormationPlanOut:
     """Clear the drone's assignment: it is sent a hover command, and its formation key a
     Zenoh delete (``session.delete``), so it holds where it is."""

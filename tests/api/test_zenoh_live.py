@@ -1,0 +1,159 @@
+"""The API's Zenoh side over a real router: assignments out, state in."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+import zenoh
+
+from services.api.live import ZenohLive
+from shared.bus import Bus, ZenohOptions
+from shared.models import FlightCommand, FormationAssignment, FormationSpec, Telemetry
+from tests.support.api import Harness, app_harness, pose
+from tests.support.procs import free_port, port_open, running, wait_for, wingman_command
+
+pytestmark = pytest.mark.integration
+
+SQUARE = {"master": "pointer", "shape": "square"}
+
+
+PROBE = FormationAssignment(
+    drone="probe",
+    revision=1,
+    spec=FormationSpec(master="pointer", shape="square"),
+    assigned_at_ns=0,
+    assigned_by="test",
+)
+
+
+def sync(api: Harness, got: list[Any], key: str, probe: Any) -> None:
+    """Wait until a subscriber hears the API's own session: put ``probe`` until it arrives."""
+
+    def heard() -> bool:
+        api.live.bus.put(key, probe)
+        return probe in got
+
+    wait_for(heard, interval=0.05, what=f"the subscriber on {key} declared at the router")
+    got.clear()
+
+
+@pytest.fixture
+def live_api(zenoh_router: str, tmp_path: Path) -> Iterator[Harness]:
+    live = ZenohLive(ZenohOptions(connect=(zenoh_router,)), "itest", retry_interval_s=0.1)
+    with app_harness(tmp_path / "db.sqlite3", live=live) as api:
+        wait_for(lambda: live.ready, timeout=20, what="the API's Zenoh session")
+        yield api
+
+
+def test_a_put_reaches_a_subscriber_as_a_formation_assignment(live_api: Harness, bus: Bus) -> None:
+    got: list[FormationAssignment] = []
+    bus.subscribe(bus.keys.formation("*"), FormationAssignment, got.append)
+    sync(live_api, got, bus.keys.formation("probe"), PROBE)
+    body = live_api.client.put("/api/v1/formations/d2", json=SQUARE).json()
+    ours = wait_for(lambda: [a for a in got if a.drone == "d2"], what="the assignment")
+    assert [a.model_dump(mode="json") for a in ours] == [body]
+
+
+def test_a_late_subscriber_gets_it_from_the_queryable(live_api: Harness, zenoh_router: str) -> None:
+    live_api.client.put("/api/v1/formations/d1", json=SQUARE)
+    live_api.client.put("/api/v1/formations/d2", json={"master": "d1", "shape": "square"})
+    with Bus(ZenohOptions(connect=(zenoh_router,))) as late:
+        one = wait_for(
+            lambda: late.query(late.keys.formation("d2"), FormationAssignment), what="reply"
+        )
+        every = late.query(late.keys.formation("**"), FormationAssignment)
+    assert [(a.drone, a.spec.master) for a in one] == [("d2", "d1")]
+    assert sorted(a.drone for a in every) == ["d1", "d2"]
+
+
+def test_a_delete_is_a_hover_and_a_zenoh_delete(live_api: Harness, bus: Bus) -> None:
+    live_api.client.put("/api/v1/formations/d3", json=SQUARE)
+    kinds: list[tuple[str, zenoh.SampleKind]] = []
+    commands: list[FlightCommand] = []
+    bus.session.declare_subscriber(
+        bus.keys.formation("d3"), lambda s: kinds.append((str(s.key_expr), s.kind))
+    )
+    bus.subscribe(bus.keys.command("d3"), FlightCommand, commands.append)
+    wait_for(lambda: bus.query(bus.keys.formation("d3"), FormationAssignment), what="the queryable")
+    assert live_api.client.delete("/api/v1/formations/d3").status_code == 200
+    hovers = lambda: [c for c in commands if c.source == "api"]  # noqa: E731
+    deletes = lambda: [k for k in kinds if isinstance(k, tuple)]  # noqa: E731
+    wait_for(lambda: hovers() and deletes(), what="the hover and the delete")
+    assert [(c.mode, c.source) for c in hovers()] == [("hover", "api")]
+    assert deletes() == [("wingman/formations/d3", zenoh.SampleKind.DELETE)]
+    assert bus.query(bus.keys.formation("d3"), FormationAssignment, timeout_s=0.5) == []
+
+
+def test_commands_go_out_on_the_bus(live_api: Harness, bus: Bus) -> None:
+    commands: list[FlightCommand] = []
+    bus.subscribe(bus.keys.command("*"), FlightCommand, commands.append)
+    probe = FlightCommand(drone="probe", seq=0, stamp_ns=0, mode="hover", source="test")
+    sync(live_api, commands, bus.keys.command("probe"), probe)
+    assert live_api.client.post("/api/v1/fleet/emergency").status_code == 200
+    ours = lambda: [c for c in commands if c.source == "api"]  # noqa: E731
+    wait_for(lambda: len(ours()) >= 4, what="emergency to every drone")
+    assert {(c.drone, c.mode, c.source) for c in ours()} == {
+        (d, "emergency", "api") for d in ("d1", "d2", "d3", "d4")
+    }
+
+
+def test_state_heard_on_the_bus_shows_in_the_api(live_api: Harness, bus: Bus) -> None:
+    bus.alive("gateway", "d1")
+    stop = threading.Event()
+
+    def publish() -> None:
+        seq = 0
+        while not stop.is_set():
+            seq += 1
+            bus.put(bus.keys.body_pose("d1"), pose("d1", seq))
+            bus.put(bus.keys.telemetry("d1"), Telemetry(drone="d1", stamp_ns=seq, link="ok"))
+            stop.wait(0.02)
+
+    thread = threading.Thread(target=publish, daemon=True)
+    thread.start()
+    try:
+
+        def heard() -> Any:
+            body = live_api.client.get("/api/v1/drones/d1").json()
+            roles = {s["role"] for s in body["services"]}
+            return body if body["pose"] and body["telemetry"] and "gateway" in roles else None
+
+        body = wait_for(heard, timeout=15, what="pose, telemetry and the gateway's token")
+    finally:
+        stop.set()
+        thread.join()
+    assert body["pose"]["age_s"] < 5 and body["telemetry"]["message"]["link"] == "ok"
+    fleet = live_api.client.get("/api/v1/fleet").json()
+    assert "wingman/alive/api/itest" in {s["key"] for s in fleet["services"]}
+    assert wait_for(lambda: bus.alive_now(bus.keys.alive("api", "*"))) == [
+        "wingman/alive/api/itest"
+    ]
+
+
+def test_ready_only_once_zenoh_is_up_then_everything_is_republished(tmp_path: Path) -> None:
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    live = ZenohLive(ZenohOptions(connect=(endpoint,)), "late", retry_interval_s=0.1)
+    with app_harness(tmp_path / "db.sqlite3", live=live) as api:
+        assert api.client.get("/readyz").status_code == 503
+        # stored while Zenoh is down
+        assert api.client.put("/api/v1/formations/d1", json=SQUARE).status_code == 200
+        assert api.client.post("/api/v1/drones/d1/land").status_code == 503
+        log = tmp_path / "router.log"
+        with running(wingman_command("router", "--listen", endpoint), log=log):
+            wait_for(lambda: port_open(port), timeout=20, what="the router")
+            wait_for(
+                lambda: api.client.get("/readyz").status_code == 200,
+                timeout=20,
+                what="ready once the router is up",
+            )
+            with Bus(ZenohOptions(connect=(endpoint,))) as bus:
+                [got] = wait_for(
+                    lambda: bus.query(bus.keys.formation("d1"), FormationAssignment),
+                    what="the stored assignment",
+                )
+            assert got.revision == 1
