@@ -236,7 +236,7 @@ class ZenohLive:
             try:
                 bus.__enter__()
                 self._declare(bus)
-            except zenoh.ZError as err:
+            except Exception as err:  # zenoh.ZError mostly; never let the thread die
                 bus.close()
                 if attempt == 1 or attempt % 20 == 0:
                     log.warning("zenoh not reachable yet (%s); retrying", err)
@@ -248,9 +248,12 @@ class ZenohLive:
                     return
                 self._bus = bus
                 self._ready = True
-                republished = list(self._source())
-                for assignment in republished:
-                    self._put_assignment(bus, assignment)
+            # Read the assignments only after the flag is up, and outside our lock (the
+            # source takes the formation service's lock, which is held around publishing):
+            # a change made before this read is in it; one made after sees us ready.
+            republished = list(self._source())
+            for assignment in republished:
+                self.publish_assignment(assignment)
             log.info(
                 "zenoh session %s up; %d assignment(s) republished",
                 bus.session.zid(),

@@ -342,3 +342,22 @@ def test_dry_run_warns_when_spans_differ_from_the_fleet_file(api: Harness) -> No
     locs = {tuple(w["loc"]): w["msg"] for w in plan["warnings"]}
     assert "differs from the marker_span_m 0.5 of 'd1'" in locs[("body", 0, "spec", "slave_span_m")]
     assert "marker_span_m 1.0 of 'wall'" in locs[("body", 0, "spec", "master_span_m")]
+
+
+def test_concurrent_changes_cannot_make_a_cycle_together(api: Harness) -> None:
+    from concurrent.futures import ThreadPoolExecutor
+
+    specs = [("d1", "d2"), ("d2", "d1")] * 10
+
+    def attempt(pair: tuple[str, str]) -> int:
+        drone, master = pair
+        r = api.client.put(
+            f"/api/v1/formations/{drone}", json={"master": master, "shape": "square"}
+        )
+        return r.status_code
+
+    with ThreadPoolExecutor(max_workers=8) as pool:
+        codes = list(pool.map(attempt, specs))
+    assert set(codes) <= {200, 409} and 409 in codes
+    graph = api.client.get("/api/v1/formations").json()
+    assert len(graph["assignments"]) == 1  # one of the two, never both
