@@ -189,3 +189,32 @@ def test_schemathesis_finds_no_server_error_and_no_schema_break(
     report = done.stdout[-6000:] + done.stderr[-2000:]
     assert done.returncode == 0, report
     assert "No issues found" in done.stdout or " passed" in done.stdout, report
+
+
+def test_the_stream_over_a_real_websocket(
+    tmp_path: Path, fleet_file: Path, zenoh_router: str
+) -> None:
+    import json
+
+    from websockets.sync.client import connect
+
+    from tests.support.api import pose
+
+    with (
+        api_process(tmp_path, fleet_file) as api,
+        Bus(ZenohOptions(connect=(zenoh_router,))) as bus,
+        connect(api.base.replace("http", "ws") + "/api/v1/stream?bodies=d1") as ws,
+    ):
+        seq = 0
+
+        def frame() -> Any:
+            nonlocal seq
+            seq += 1
+            bus.put(bus.keys.body_pose("d1"), pose("d1", seq))
+            try:
+                return json.loads(ws.recv(timeout=0.2))
+            except TimeoutError:
+                return None
+
+        got = wait_for(frame, what="a frame from the real server")
+    assert got["type"] == "frame" and got["poses"][0]["body"] == "d1"
