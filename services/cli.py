@@ -27,6 +27,14 @@ ROLES: dict[str, tuple[str, str]] = {
     "logs": ("services.logs.main", "show or follow one service's log"),
     "compose": ("services.compose.main", "print the graph, or write a docker compose file"),
     "health": ("services.health.main", "check one liveliness token or HTTP URL"),
+    "api": ("services.api.main", "serve the REST API (formations, drones, commands, stream)"),
+    "formation": ("services.client.formation", "set, list or clear formations through the API"),
+    "status": ("services.client.status", "show the fleet as a table, through the API"),
+    "takeoff": ("services.client.command", "tell drones to take off, through the API"),
+    "land": ("services.client.command", "tell drones (or --all) to land, through the API"),
+    "hover": ("services.client.command", "tell drones (or --all) to hover, through the API"),
+    "emergency": ("services.client.command", "cut the motors of drones (or --all), via the API"),
+    "reset": ("services.client.command", "reset drones' emergency state, through the API"),
 }
 
 
