@@ -169,6 +169,49 @@ class ControlConfig(Section):
         return math.radians(self.yaw_tolerance_deg)
 
 
+MocapSource = Literal["optitrack", "vicon", "qualisys", "vrpn", "mock", "replay"]
+
+
+class MocapSection(Section):
+    """Where `wingman mocap` reads poses from, and how it gates them (``docs/mocap.md``)."""
+
+    source: MocapSource = Field(
+        default="optitrack", description="libmotioncapture backend, or 'replay' of a file"
+    )
+    host: str = Field(
+        default="127.0.0.1", description="the mocap server's address (libmotioncapture 'hostname')"
+    )
+    options: dict[str, str | int | float | bool] = Field(
+        default_factory=dict,
+        description="extra libmotioncapture connect options, e.g. optitrack's port_command, "
+        "interface_ip; sent as strings",
+    )
+    rate_hz: float = Field(
+        default=120.0, gt=0, le=10000, description="the mocap frame rate; drops are gaps past it"
+    )
+    up_axis: Literal["y", "z"] | None = Field(
+        default=None,
+        description="the vendor frame's up axis; default 'y' for optitrack (Motive's default), "
+        "'z' for the others",
+    )
+    stale_after_ms: float = Field(
+        default=200.0, gt=0, description="a body not seen for this long is published stale, ms"
+    )
+    max_speed_mps: float = Field(
+        default=5.0, gt=0, description="a body moving faster than this is gated as a jump, m/s"
+    )
+    jump_margin_m: float = Field(
+        default=0.05, ge=0, description="slack added to max_speed * dt in the jump test, m"
+    )
+
+    @property
+    def effective_up_axis(self) -> Literal["y", "z"]:
+        """The up axis in force: the configured one, else the source's usual one."""
+        if self.up_axis is not None:
+            return self.up_axis
+        return "y" if self.source == "optitrack" else "z"
+
+
 class Fleet(Section):
     """The whole fleet file."""
 
@@ -176,6 +219,7 @@ class Fleet(Section):
     drones: list[DroneConfig] = Field(default_factory=list)
     bodies: list[BodyConfig] = Field(default_factory=list)
     control: ControlConfig = Field(default_factory=ControlConfig)
+    mocap: MocapSection = Field(default_factory=MocapSection)
 
     @model_validator(mode="after")
     def _unique(self) -> Self:

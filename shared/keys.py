@@ -47,6 +47,10 @@ class Keys:
         """Ground truth of every simulated body (``SimTruth``), from the simulator only."""
         return f"{self.prefix}/sim/truth"
 
+    def sim_pointer_set(self) -> str:
+        """Where the simulated pointer is moved live (``PointerSet``), to the simulator."""
+        return f"{self.prefix}/sim/pointer/set"
+
     def alive(self, role: str = "*", ident: str = "*") -> str:
         """A liveliness token per process."""
         return f"{self.prefix}/alive/{role}/{ident}"
