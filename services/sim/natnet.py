@@ -1,0 +1,708 @@
+"""The simulator's arena served as an OptiTrack Motive NatNet server.
+
+`wingman mocap --source optitrack` reads this exactly as it reads a lab's Motive:
+through libmotioncapture's optitrack backend, over UDP. See ``docs/mocap.md``.
+
+What is served (what libmotioncapture 1.1's optitrack backend needs):
+
+* A command port (default 1510) that answers ``NAT_CONNECT`` with
+  ``NAT_SERVERINFO`` (NatNet version, clock frequency, data port, unicast or
+  multicast, multicast group), and ``NAT_REQUEST_MODELDEF`` with ``NAT_MODELDEF``
+  (one rigid-body description per body: name, id, parent, offset). It also
+  answers ``NAT_REQUEST_FRAMEOFDATA`` with the latest frame, ``NAT_REQUEST``
+  with an empty ``NAT_RESPONSE``, keeps quiet on ``NAT_KEEPALIVE``, and forgets
+  a client on ``NAT_DISCONNECT``.
+* ``NAT_FRAMEOFDATA`` packets at ``rate_hz``: frame number, rigid bodies (id,
+  position, quaternion, mean error, tracking-valid flag), empty marker, skeleton,
+  asset, force-plate and device sections, timecode, timestamp, the three
+  high-resolution timestamps and (4.1) the precision timestamp, in the layout of
+  the NatNet version served (3.0, 3.1, 4.0 or 4.1; 4.1 by default, as Motive 3.1
+  and later stream).
+* Unicast (default): frames go to each client that sent ``NAT_CONNECT``, at its
+  IP address and the advertised data port. Multicast: frames go to the group
+  (default 239.255.42.99) on the data port, out of the server's address.
+
+The world is z up; Motive streams y up by default, so poses are turned into the
+``up_axis`` frame here (and `wingman mocap` turns them back):
+world (x, y, z) -> Motive (x, z, -y).
+
+Run alone, it serves a fleet file's bodies at their start poses with a scripted
+pointer: ``python -m services.sim.natnet --config FLEET --pointer fig4``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import re
+import signal
+import socket
+import struct
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+log = logging.getLogger("wingman.sim.natnet")
+
+# NatNet message ids.
+NAT_CONNECT = 0
+NAT_SERVERINFO = 1
+NAT_REQUEST = 2
+NAT_RESPONSE = 3
+NAT_REQUEST_MODELDEF = 4
+NAT_MODELDEF = 5
+NAT_REQUEST_FRAMEOFDATA = 6
+NAT_FRAMEOFDATA = 7
+NAT_MESSAGESTRING = 8
+NAT_DISCONNECT = 9
+NAT_KEEPALIVE = 10
+NAT_ECHOREQUEST = 12
+NAT_ECHORESPONSE = 13
+NAT_UNRECOGNIZED_REQUEST = 100
+
+DATASET_RIGIDBODY = 1
+RB_TRACKING_VALID = 0x01
+MAX_NAME = 256
+#: Ticks per second of the high-resolution timestamps: nanoseconds.
+CLOCK_HZ = 1_000_000_000
+SUPPORTED_VERSIONS: tuple[tuple[int, int], ...] = ((3, 0), (3, 1), (4, 0), (4, 1))
+DEFAULT_GROUP = "239.255.42.99"
+APP_NAME = b"Wingman sim (NatNet)"
+APP_VERSION = (3, 1, 0, 0)
+
+UpAxis = Literal["y", "z"]
+Transport = Literal["unicast", "multicast"]
+#: A body's pose in the world frame: position (3,) m, quaternion (x, y, z, w).
+Pose = tuple[npt.ArrayLike, npt.ArrayLike]
+PoseSource = Callable[[], Mapping[str, Pose]]
+
+
+# ---------------------------------------------------------------- axes
+
+
+def world_to_vendor(
+    position: npt.ArrayLike, quaternion: npt.ArrayLike, up_axis: UpAxis
+) -> tuple[np.ndarray, np.ndarray]:
+    """A world (z-up) pose in the streamed frame.
+
+    ``up_axis='y'`` is Motive's default: world (x, y, z) is streamed as
+    (x, z, -y), a rotation of -90 deg about x. A quaternion's vector part turns
+    like a position, so a body that is level in the world is level in Motive.
+    """
+    p = np.asarray(position, dtype=float)
+    q = np.asarray(quaternion, dtype=float)
+    if up_axis == "z":
+        return p.copy(), q.copy()
+    return (
+        np.array([p[0], p[2], -p[1]]),
+        np.array([q[0], q[2], -q[1], q[3]]),
+    )
+
+
+# ---------------------------------------------------------------- occlusion
+
+
+@dataclass(frozen=True)
+class Occlusion:
+    """A body the cameras lose from ``start_s`` for ``duration_s`` (server time, s).
+
+    ``mode='untracked'`` keeps it in frames with the tracking-valid flag cleared,
+    as Motive does; ``'missing'`` leaves it out of frames altogether.
+    """
+
+    body: str
+    start_s: float
+    duration_s: float
+    mode: Literal["untracked", "missing"] = "untracked"
+
+    def active(self, t_s: float) -> bool:
+        """Whether the body is lost at server time ``t_s``."""
+        return self.start_s <= t_s < self.start_s + self.duration_s
+
+
+_OCCLUDE = re.compile(
+    r"^(?P<body>[A-Za-z0-9_.-]+)@(?P<start>\d+(\.\d*)?)s?\+(?P<dur>\d+(\.\d*)?)s?"
+    r"(:(?P<mode>untracked|missing))?$"
+)
+
+
+def parse_occlusion(text: str) -> Occlusion:
+    """``d2@10s+1.5s`` (d2 lost 10 s after start, for 1.5 s); ``:missing`` to drop it."""
+    m = _OCCLUDE.match(text.strip())
+    if m is None:
+        raise ValueError(f"'{text}' is not BODY@STARTs+DURATIONs[:untracked|:missing]")
+    return Occlusion(
+        body=m["body"],
+        start_s=float(m["start"]),
+        duration_s=float(m["dur"]),
+        mode=m["mode"] or "untracked",  # type: ignore[arg-type]
+    )
+
+
+# ---------------------------------------------------------------- packets
+
+
+def _packet(message_id: int, payload: bytes) -> bytes:
+    if len(payload) > 0xFFFF:
+        raise ValueError(f"NatNet payload of {len(payload)} bytes does not fit one packet")
+    return struct.pack("<HH", message_id, len(payload)) + payload
+
+
+def _name(text: str) -> bytes:
+    raw = text.encode("utf-8")
+    if len(raw) >= MAX_NAME or b"\0" in raw:
+        raise ValueError(f"rigid-body name {text!r} is too long or has a NUL")
+    return raw + b"\0"
+
+
+def _sized(version: tuple[int, int], body: bytes) -> bytes:
+    """NatNet 4.1 and later put a byte count before each section and description."""
+    return struct.pack("<i", len(body)) + body if version >= (4, 1) else body
+
+
+def _section(version: tuple[int, int], count: int, body: bytes = b"") -> bytes:
+    return struct.pack("<i", count) + _sized(version, body)
+
+
+def server_info_packet(
+    version: tuple[int, int],
+    data_port: int,
+    multicast: bool,
+    group: str = DEFAULT_GROUP,
+    clock_hz: int = CLOCK_HZ,
+) -> bytes:
+    """``NAT_SERVERINFO``: sender name and versions, clock, data port, transport."""
+    payload = (
+        APP_NAME.ljust(MAX_NAME, b"\0")
+        + bytes(APP_VERSION)
+        + bytes((version[0], version[1], 0, 0))
+        + struct.pack("<QH?", clock_hz, data_port, multicast)
+        + socket.inet_aton(group)
+    )
+    return _packet(NAT_SERVERINFO, payload)
+
+
+def model_def_packet(version: tuple[int, int], bodies: Sequence[tuple[int, str]]) -> bytes:
+    """``NAT_MODELDEF``: one rigid-body description per (id, name), no markers."""
+    datasets = b""
+    for ident, name in bodies:
+        desc = _name(name) + struct.pack("<ii3f", ident, -1, 0.0, 0.0, 0.0)
+        if version >= (3, 0):
+            desc += struct.pack("<i", 0)  # markers: none (positions, labels, names follow each)
+        datasets += struct.pack("<i", DATASET_RIGIDBODY) + _sized(version, desc)
+    return _packet(NAT_MODELDEF, struct.pack("<i", len(bodies)) + datasets)
+
+
+@dataclass(frozen=True)
+class StreamedBody:
+    """One rigid body in one frame, already in the streamed (vendor) frame."""
+
+    ident: int
+    position: tuple[float, float, float]
+    quaternion: tuple[float, float, float, float]
+    tracked: bool = True
+    mean_error_m: float = 0.0
+
+
+_RIGID_BODY = struct.Struct("<i3f4ffh")
+
+
+def frame_packet(
+    version: tuple[int, int],
+    frame_number: int,
+    bodies: Sequence[StreamedBody],
+    timestamp_s: float,
+    exposure_ticks: int,
+    received_ticks: int,
+    transmit_ticks: int,
+) -> bytes:
+    """``NAT_FRAMEOFDATA`` for rigid bodies only, in the layout of ``version``."""
+    rbs = b"".join(
+        _RIGID_BODY.pack(
+            b.ident,
+            *b.position,
+            *b.quaternion,
+            b.mean_error_m,
+            RB_TRACKING_VALID if b.tracked else 0,
+        )
+        for b in bodies
+    )
+    out = struct.pack("<i", frame_number & 0x7FFFFFFF)
+    out += _section(version, 0)  # marker sets
+    out += _section(version, 0)  # other (unlabeled) markers
+    out += _section(version, len(bodies), rbs)
+    out += _section(version, 0)  # skeletons
+    if version >= (4, 1):
+        out += _section(version, 0)  # assets
+    out += _section(version, 0)  # labeled markers
+    out += _section(version, 0)  # force plates
+    out += _section(version, 0)  # devices
+    out += struct.pack("<II", 0, 0)  # timecode, subframe
+    out += struct.pack("<d", timestamp_s)
+    out += struct.pack("<QQQ", exposure_ticks, received_ticks, transmit_ticks)
+    if version >= (4, 1):
+        out += struct.pack("<II", 0, 0)  # precision timestamp (PTP): not kept
+    out += struct.pack("<h", 0)  # frame params
+    out += struct.pack("<i", 0)  # end of data
+    return _packet(NAT_FRAMEOFDATA, out)
+
+
+# ---------------------------------------------------------------- server
+
+
+@dataclass(frozen=True)
+class NatNetOptions:
+    """How the arena is served."""
+
+    address: str = "127.0.0.1"
+    command_port: int = 1510
+    data_port: int = 1511
+    transport: Transport = "unicast"
+    multicast_group: str = DEFAULT_GROUP
+    rate_hz: float = 120.0
+    noise_std_m: float = 0.0
+    latency_ms: float = 0.0
+    up_axis: UpAxis = "y"
+    natnet_version: tuple[int, int] = (4, 1)
+    occlusions: tuple[Occlusion, ...] = ()
+    seed: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.natnet_version not in SUPPORTED_VERSIONS:
+            raise ValueError(
+                f"NatNet {self.natnet_version} is not served; choose one of {SUPPORTED_VERSIONS}"
+            )
+        if not (0 < self.rate_hz <= 10_000):
+            raise ValueError(f"rate_hz must be in (0, 10000], got {self.rate_hz}")
+        if self.noise_std_m < 0 or self.latency_ms < 0:
+            raise ValueError("noise_std_m and latency_ms must not be negative")
+
+
+@dataclass
+class _Stats:
+    frames_sent: int = 0
+    datagrams_sent: int = 0
+    send_errors: int = 0
+    requests: int = 0
+
+
+class NatNetServer:
+    """Serve ``pose_source()``'s poses of ``bodies`` (rigid-body names) over NatNet.
+
+    ``pose_source`` returns {name: (position, quaternion)} in the world frame
+    (z up, m, quaternion x, y, z, w); a body it leaves out is left out of that
+    frame. It is called once per frame from the streaming thread.
+    Use as a context manager, or call :meth:`start` and :meth:`stop`.
+    """
+
+    def __init__(
+        self,
+        bodies: Sequence[str],
+        pose_source: PoseSource,
+        options: NatNetOptions | None = None,
+        *,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.options = options or NatNetOptions()
+        if len(set(bodies)) != len(bodies):
+            raise ValueError(f"rigid-body names must be unique: {list(bodies)}")
+        self.bodies: list[tuple[int, str]] = [(i, n) for i, n in enumerate(bodies, start=1)]
+        for _, name in self.bodies:
+            _name(name)
+        self._ids = {name: i for i, name in self.bodies}
+        self._pose_source = pose_source
+        self._clock = clock
+        self._rng = np.random.default_rng(self.options.seed)
+        self._stop = threading.Event()
+        self._lock = threading.Lock()
+        self._clients: set[str] = set()
+        self._threads: list[threading.Thread] = []
+        self._cmd: socket.socket | None = None
+        self._out: socket.socket | None = None
+        self._t0 = 0.0
+        self._t0_ns = 0
+        self._last_frame: bytes | None = None
+        self.stats = _Stats()
+
+    # -- lifecycle
+
+    def __enter__(self) -> NatNetServer:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def start(self) -> None:
+        """Bind the sockets and start answering and streaming."""
+        o = self.options
+        cmd = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        cmd.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        cmd.bind((o.address, o.command_port))
+        cmd.settimeout(0.1)
+        out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        out.bind((o.address, 0))
+        if o.transport == "multicast":
+            out.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_IF, socket.inet_aton(o.address))
+            out.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 1)
+            out.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_LOOP, 1)
+        self._cmd, self._out = cmd, out
+        self._t0 = self._clock()
+        self._t0_ns = time.monotonic_ns()
+        for target, name in ((self._serve_commands, "natnet-cmd"), (self._stream, "natnet-data")):
+            thread = threading.Thread(target=target, name=name, daemon=True)
+            thread.start()
+            self._threads.append(thread)
+        log.info(
+            "NatNet %d.%d %s on %s (command %d, data %d%s), %d bodies at %g Hz, up axis %s",
+            *o.natnet_version,
+            o.transport,
+            o.address,
+            o.command_port,
+            o.data_port,
+            f", group {o.multicast_group}" if o.transport == "multicast" else "",
+            len(self.bodies),
+            o.rate_hz,
+            o.up_axis,
+        )
+
+    def stop(self) -> None:
+        """Stop both threads and close the sockets (idempotent)."""
+        self._stop.set()
+        for thread in self._threads:
+            thread.join(timeout=2.0)
+        self._threads.clear()
+        for sock in (self._cmd, self._out):
+            if sock is not None:
+                sock.close()
+        self._cmd = self._out = None
+
+    @property
+    def clients(self) -> list[str]:
+        """IP addresses of the unicast clients that have connected."""
+        with self._lock:
+            return sorted(self._clients)
+
+    def elapsed(self) -> float:
+        """Seconds since :meth:`start` on the server's clock."""
+        return self._clock() - self._t0
+
+    # -- command port
+
+    def _serve_commands(self) -> None:
+        assert self._cmd is not None
+        cmd = self._cmd
+        while not self._stop.is_set():
+            try:
+                data, addr = cmd.recvfrom(65535)
+            except TimeoutError:
+                continue
+            except OSError:
+                if self._stop.is_set():
+                    return
+                continue
+            if len(data) < 4:
+                continue
+            reply = self.answer(data, addr)
+            if reply is not None:
+                try:
+                    cmd.sendto(reply, addr)
+                except OSError as err:
+                    log.debug("reply to %s failed: %s", addr, err)
+
+    def answer(self, data: bytes, addr: tuple[str, int]) -> bytes | None:
+        """The reply to one command-port datagram from ``addr`` (None: no reply)."""
+        message_id, _ = struct.unpack_from("<HH", data)
+        o = self.options
+        self.stats.requests += 1
+        if message_id == NAT_CONNECT:
+            if o.transport == "unicast":
+                with self._lock:
+                    new = addr[0] not in self._clients
+                    self._clients.add(addr[0])
+                if new:
+                    log.info("unicast client %s (data to port %d)", addr[0], o.data_port)
+            return server_info_packet(
+                o.natnet_version, o.data_port, o.transport == "multicast", o.multicast_group
+            )
+        if message_id == NAT_REQUEST_MODELDEF:
+            return model_def_packet(o.natnet_version, self.bodies)
+        if message_id == NAT_REQUEST_FRAMEOFDATA:
+            return self._last_frame
+        if message_id == NAT_REQUEST:
+            return _packet(NAT_RESPONSE, struct.pack("<i", 0))
+        if message_id == NAT_ECHOREQUEST:
+            stamp = struct.pack("<q", time.monotonic_ns() - self._t0_ns)
+            return _packet(NAT_ECHORESPONSE, data[4:12].ljust(8, b"\0") + stamp)
+        if message_id == NAT_KEEPALIVE:
+            return None
+        if message_id == NAT_DISCONNECT:
+            with self._lock:
+                self._clients.discard(addr[0])
+            log.info("client %s disconnected", addr[0])
+            return None
+        return _packet(NAT_UNRECOGNIZED_REQUEST, b"")
+
+    # -- data stream
+
+    def _ticks(self) -> int:
+        return time.monotonic_ns() - self._t0_ns
+
+    def build_frame(self, frame_number: int, t_s: float) -> bytes:
+        """Sample the pose source once and build frame ``frame_number`` at server time ``t_s``."""
+        o = self.options
+        exposure = self._ticks()
+        poses = self._pose_source()
+        lost = {occ.body: occ.mode for occ in o.occlusions if occ.active(t_s)}
+        streamed: list[StreamedBody] = []
+        for ident, name in self.bodies:
+            pose = poses.get(name)
+            mode = lost.get(name)
+            if pose is None or mode == "missing":
+                continue
+            if mode == "untracked":
+                streamed.append(StreamedBody(ident, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), False))
+                continue
+            position = np.asarray(pose[0], dtype=float)
+            if o.noise_std_m > 0:
+                position = position + self._rng.normal(0.0, o.noise_std_m, 3)
+            p, q = world_to_vendor(position, pose[1], o.up_axis)
+            streamed.append(
+                StreamedBody(
+                    ident,
+                    (float(p[0]), float(p[1]), float(p[2])),
+                    (float(q[0]), float(q[1]), float(q[2]), float(q[3])),
+                    True,
+                    o.noise_std_m,
+                )
+            )
+        received = self._ticks()
+        return frame_packet(
+            o.natnet_version,
+            frame_number,
+            streamed,
+            t_s,
+            exposure,
+            received,
+            received + int(o.latency_ms * 1e6),
+        )
+
+    def _send(self, packet: bytes) -> None:
+        assert self._out is not None
+        o = self.options
+        if o.transport == "multicast":
+            targets = [(o.multicast_group, o.data_port)]
+        else:
+            with self._lock:
+                targets = [(ip, o.data_port) for ip in self._clients]
+        for target in targets:
+            try:
+                self._out.sendto(packet, target)
+                self.stats.datagrams_sent += 1
+            except OSError as err:
+                self.stats.send_errors += 1
+                if self.stats.send_errors == 1:
+                    log.warning("sending a frame to %s failed: %s", target, err)
+        self.stats.frames_sent += 1
+
+    def _stream(self) -> None:
+        o = self.options
+        period = 1.0 / o.rate_hz
+        latency = o.latency_ms / 1000.0
+        pending: deque[tuple[float, bytes]] = deque()
+        frame_number = 0
+        next_tick = self._t0
+        while not self._stop.is_set():
+            now = self._clock()
+            while pending and pending[0][0] <= now:
+                self._send(pending.popleft()[1])
+            if now >= next_tick:
+                frame_number += 1
+                try:
+                    packet = self.build_frame(frame_number, next_tick - self._t0)
+                except Exception:
+                    log.exception("building frame %d failed", frame_number)
+                    packet = None
+                if packet is not None:
+                    self._last_frame = packet
+                    if latency > 0:
+                        pending.append((next_tick + latency, packet))
+                    else:
+                        self._send(packet)
+                next_tick += period
+                if now - next_tick > 0.5:  # far behind (a stalled machine): skip ahead
+                    next_tick = now + period
+                continue
+            wake = next_tick if not pending else min(next_tick, pending[0][0])
+            self._stop.wait(max(0.0, wake - self._clock()))
+
+
+# ---------------------------------------------------------------- the arena
+
+
+def natnet_options_from_fleet(fleet: object, **overrides: object) -> NatNetOptions:
+    """NatNet options matching what `wingman mocap` will connect to for this fleet.
+
+    The address is ``mocap.host``, the command port ``mocap.options.port_command``
+    (1510 if unset), and the up axis the mocap section's.
+    """
+    mocap = fleet.mocap  # type: ignore[attr-defined]
+    base: dict[str, object] = {
+        "address": mocap.host,
+        "command_port": int(mocap.options.get("port_command", 1510)),
+        "up_axis": mocap.effective_up_axis if mocap.source == "optitrack" else "y",
+        "rate_hz": mocap.rate_hz,
+    }
+    base.update({k: v for k, v in overrides.items() if v is not None})
+    return NatNetOptions(**base)  # type: ignore[arg-type]
+
+
+def serve_arena(
+    fleet: object, pose_source: PoseSource, options: NatNetOptions | None = None
+) -> NatNetServer:
+    """Start serving every body of ``fleet`` (drones, then other bodies) over NatNet.
+
+    ``pose_source`` is keyed by body id (``d1``, ``pointer``); it is served under
+    each body's mocap rigid-body name. Occlusions may name ids or rigid-body names.
+    The caller owns the returned, started server and must :meth:`~NatNetServer.stop` it.
+    """
+    members = list(fleet.drones) + list(fleet.bodies)  # type: ignore[attr-defined]
+    names = {m.id: m.mocap_name for m in members}
+    options = options or natnet_options_from_fleet(fleet)
+    occlusions = tuple(
+        Occlusion(names.get(o.body, o.body), o.start_s, o.duration_s, o.mode)
+        for o in options.occlusions
+    )
+    unknown = [o.body for o in occlusions if o.body not in names.values()]
+    if unknown:
+        raise ValueError(f"occlusion of unknown bodies {unknown}; known: {sorted(names)}")
+    options = NatNetOptions(**{**options.__dict__, "occlusions": occlusions})
+
+    def by_name() -> dict[str, Pose]:
+        return {names[k]: v for k, v in pose_source().items() if k in names}
+
+    server = NatNetServer([names[m.id] for m in members], by_name, options)
+    server.start()
+    return server
+
+
+# ---------------------------------------------------------------- runner
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """The standalone runner's options."""
+    from services.sim.pointer import POINTER_HELP
+    from shared.bus import add_zenoh_arguments
+    from shared.fleet import add_fleet_argument
+
+    add_fleet_argument(parser)
+    g = parser.add_argument_group("natnet")
+    g.add_argument("--host", help="address to serve on (default: the fleet's mocap.host)")
+    g.add_argument(
+        "--command-port", type=int, help="command port (default mocap.options.port_command or 1510)"
+    )
+    g.add_argument("--data-port", type=int, default=1511, help="data port (default 1511)")
+    g.add_argument("--transport", choices=["unicast", "multicast"], default="unicast")
+    g.add_argument("--multicast-group", default=DEFAULT_GROUP)
+    g.add_argument(
+        "--rate", type=float, dest="rate_hz", help="frames per second (default mocap.rate_hz)"
+    )
+    g.add_argument(
+        "--noise", type=float, default=0.0, dest="noise_std_m", help="position noise std, m"
+    )
+    g.add_argument("--latency-ms", type=float, default=0.0, help="delay of every frame, ms")
+    g.add_argument("--up-axis", choices=["y", "z"], help="streamed up axis (default y)")
+    g.add_argument(
+        "--natnet-version", default="4.1", choices=[f"{a}.{b}" for a, b in SUPPORTED_VERSIONS]
+    )
+    g.add_argument(
+        "--occlude",
+        action="append",
+        default=[],
+        type=parse_occlusion,
+        metavar="BODY@Ts+Ds",
+        help="lose BODY T s after start for D s, e.g. d2@10s+1.5s (add ':missing' to drop it "
+        "from frames rather than flag it untracked); repeatable",
+    )
+    g.add_argument("--pointer", default="still", help=POINTER_HELP)
+    g.add_argument(
+        "--live",
+        action="store_true",
+        help="also move any body live with PointerSet messages on {prefix}/sim/pointer/set",
+    )
+    g.add_argument("--duration", type=float, help="stop after this many seconds")
+    g.add_argument("--seed", type=int, help="seed of the noise")
+    add_zenoh_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Serve until SIGINT/SIGTERM or ``--duration``."""
+    import contextlib
+
+    from services.sim.pointer import ScriptedArena, parse_pointer_script
+    from shared.bus import Bus, zenoh_options
+    from shared.fleet import load_fleet
+    from shared.models.pointer import PointerSet
+
+    fleet = load_fleet(args.config)
+    major, minor = (int(x) for x in args.natnet_version.split("."))
+    options = natnet_options_from_fleet(
+        fleet,
+        address=args.host,
+        command_port=args.command_port,
+        data_port=args.data_port,
+        transport=args.transport,
+        multicast_group=args.multicast_group,
+        rate_hz=args.rate_hz,
+        noise_std_m=args.noise_std_m,
+        latency_ms=args.latency_ms,
+        up_axis=args.up_axis,
+        natnet_version=(major, minor),
+        occlusions=tuple(args.occlude),
+        seed=args.seed,
+    )
+    script = parse_pointer_script(args.pointer, fleet)
+    arena = ScriptedArena(fleet, script)
+    live = args.live or args.pointer.strip() == "zenoh"
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    with contextlib.ExitStack() as stack:
+        if live:
+            bus = stack.enter_context(Bus(zenoh_options(args, fleet.zenoh)))
+            bus.subscribe(bus.keys.sim_pointer_set(), PointerSet, arena.set_live)
+            bus.alive("sim-natnet", options.address)
+        server = serve_arena(fleet, arena.poses, options)
+        arena.start(server.elapsed)
+        stack.callback(server.stop)
+        log.info(
+            "serving %s, pointer '%s'%s", fleet.body_ids(), args.pointer, " (live)" if live else ""
+        )
+        stop.wait(args.duration)
+        log.info("sent %d frames", server.stats.frames_sent)
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m services.sim.natnet``."""
+    parser = argparse.ArgumentParser(
+        prog="python -m services.sim.natnet",
+        description="Serve a fleet's bodies and a scripted pointer as an OptiTrack NatNet server.",
+    )
+    parser.add_argument("--log-level", default="INFO")
+    configure(parser)
+    args = parser.parse_args(argv)
+    logging.basicConfig(
+        level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s"
+    )
+    return run(args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
