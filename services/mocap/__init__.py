@@ -1,0 +1,1 @@
+"""``wingman mocap``: motion-capture ingestion (``services.mocap.main``)."""

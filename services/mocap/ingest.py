@@ -1,0 +1,157 @@
+"""From raw frames to published poses: names to ids, axes, gate, segments, counters.
+
+:class:`Ingestor` does no I/O of its own: it calls the ``publish_pose`` and
+``publish_frame`` functions it is given, so the service, the tests and the
+benchmark drive the same code.
+"""
+
+from __future__ import annotations
+
+import logging
+import statistics
+import threading
+from collections import deque
+from collections.abc import Callable, Mapping, Sequence
+
+import numpy as np
+
+from services.mocap.frames import BodySpec, UpAxis, body_pose, vendor_to_world
+from services.mocap.gate import Gate, Verdict
+from shared.models.mocap import MocapStatus
+from shared.models.pose import BodyPose, MocapFrame
+
+log = logging.getLogger("wingman.mocap")
+
+#: Frame intervals kept for the rate and jitter figures.
+WINDOW = 240
+_NAN3 = np.full(3, np.nan)
+_UNIT_Q = np.array([0.0, 0.0, 0.0, 1.0])
+
+
+class Ingestor:
+    """Turns each :class:`~services.mocap.sources.RawFrame`'s bodies into published poses.
+
+    Thread-safe: :meth:`ingest` runs on the source's thread, :meth:`tick` and
+    :meth:`status` on a watchdog's.
+    """
+
+    def __init__(
+        self,
+        specs: Sequence[BodySpec],
+        gate: Gate,
+        *,
+        source: str,
+        up_axis: UpAxis,
+        rate_hz: float,
+        publish_pose: Callable[[BodyPose], None],
+        publish_frame: Callable[[MocapFrame], None],
+    ) -> None:
+        self.specs = list(specs)
+        self._by_name: dict[str, BodySpec] = {}
+        for spec in self.specs:
+            self._by_name[spec.id] = spec
+        for spec in self.specs:  # a rigid-body name wins over an id
+            self._by_name[spec.mocap_name] = spec
+        self.gate = gate
+        self.source = source
+        self.up_axis = up_axis
+        self.rate_hz = rate_hz
+        self._publish_pose = publish_pose
+        self._publish_frame = publish_frame
+        self._lock = threading.Lock()
+        self.frames = 0
+        self.dropped_frames = 0
+        self.unknown: set[str] = set()
+        self._last_recv_ns: int | None = None
+        self._intervals: deque[float] = deque(maxlen=WINDOW)
+
+    def ingest(self, bodies: Mapping[str, tuple[object, object]], recv_ns: int) -> MocapFrame:
+        """Gate and publish one frame received at ``recv_ns``; returns the frame published."""
+        with self._lock:
+            self._count(recv_ns)
+            seq = self.frames
+            seen: dict[str, tuple[object, object]] = {}
+            for name, pose in bodies.items():
+                spec = self._by_name.get(name)
+                if spec is None:
+                    if name not in self.unknown:
+                        self.unknown.add(name)
+                        log.warning("rigid body %r is not in the fleet file; ignored", name)
+                    continue
+                seen[spec.id] = pose
+            poses: list[BodyPose] = []
+            for spec in self.specs:
+                raw = seen.get(spec.id)
+                if raw is None:
+                    verdict = self.gate.observe(spec.id, None, None, recv_ns)
+                else:
+                    # A malformed reading becomes NaN, which the gate drops and counts.
+                    p, q = self._world(raw) or (_NAN3, _UNIT_Q)
+                    verdict = self.gate.observe(spec.id, p, q, recv_ns)
+                if verdict is not None:
+                    poses.append(body_pose(spec, verdict, seq, recv_ns))
+            for pose in poses:
+                self._publish_pose(pose)
+            frame = MocapFrame.model_construct(
+                v=1, frame_seq=seq, stamp_ns=recv_ns, source=self.source, bodies=poses
+            )
+            self._publish_frame(frame)
+            return frame
+
+    def _world(self, raw: tuple[object, object]) -> tuple[np.ndarray, np.ndarray] | None:
+        try:
+            return vendor_to_world(raw[0], raw[1], self.up_axis)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            return None
+
+    def _count(self, recv_ns: int) -> None:
+        self.frames += 1
+        if self._last_recv_ns is not None:
+            gap = (recv_ns - self._last_recv_ns) / 1e9
+            self._intervals.append(gap)
+            missed = round(gap * self.rate_hz) - 1
+            if missed > 0:
+                self.dropped_frames += missed
+        self._last_recv_ns = recv_ns
+
+    def tick(self, now_ns: int) -> list[BodyPose]:
+        """Publish, as stale, the bodies no frame has mentioned lately (the stream stopped)."""
+        with self._lock:
+            verdicts: list[Verdict] = self.gate.expire(now_ns)
+            specs = {s.id: s for s in self.specs}
+            poses = [body_pose(specs[v.body], v, self.frames, now_ns) for v in verdicts]
+        for pose in poses:
+            self._publish_pose(pose)
+        return poses
+
+    def status(self, now_ns: int) -> MocapStatus:
+        """The counters now."""
+        with self._lock:
+            intervals = list(self._intervals)
+            stale_ns = self.gate.config.stale_after_ns
+            connected = self._last_recv_ns is not None and now_ns - self._last_recv_ns <= stale_ns
+            tracked = [s.id for s in self.specs if self.gate.quality(s.id) == "ok" and connected]
+            # Rate and jitter over the intervals of the last second or so.
+            recent: list[float] = []
+            total = 0.0
+            for gap in reversed(intervals):
+                recent.append(gap)
+                total += gap
+                if total >= 1.0:
+                    break
+            rate = len(recent) / total if total > 0 and connected else 0.0
+            jitter = statistics.pstdev(recent) * 1e3 if len(recent) >= 2 else 0.0
+            return MocapStatus(
+                stamp_ns=now_ns,
+                source=self.source,
+                connected=connected,
+                frames=self.frames,
+                rate_hz=rate,
+                jitter_ms=jitter,
+                dropped_frames=self.dropped_frames,
+                nonfinite=self.gate.nonfinite,
+                jumps=self.gate.jumps,
+                tracked=tracked,
+                untracked=[s.id for s in self.specs if s.id not in tracked],
+                unknown=sorted(self.unknown),
+            )

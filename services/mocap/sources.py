@@ -1,0 +1,191 @@
+"""Where frames come from: libmotioncapture's backends, or a file replayed with its timing.
+
+A source yields :class:`RawFrame`: the rigid bodies of one frame in the vendor's
+frame, stamped at receipt (``time.time_ns()`` right after the frame arrived).
+
+libmotioncapture (PyPI ``motioncapture``) 1.1, as it behaves (``docs/mocap.md``):
+
+* ``connect()`` holds the GIL and blocks, with no timeout, until the server
+  answers. For optitrack we therefore first ping the NatNet command port
+  ourselves (one ``NAT_CONNECT``, expecting ``NAT_SERVERINFO``) and only connect
+  once it answers, so the process stays responsive while it waits.
+* ``waitForNextFrame()`` releases the GIL, blocks until a datagram arrives, then
+  drains the socket and keeps the newest frame; frame numbers are not exposed,
+  so frames missed are estimated from gaps (``services.mocap.ingest``).
+* ``rigidBodies`` holds only bodies tracked in that frame: an occluded body
+  simply is not there.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import socket
+import struct
+import threading
+import time
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from shared.trajectory import PoseSample, read_trajectory
+
+log = logging.getLogger("wingman.mocap")
+
+#: The backends libmotioncapture's wheel is built with that we offer.
+LIBMOTIONCAPTURE_SOURCES = ("optitrack", "vicon", "qualisys", "vrpn", "mock")
+NAT_CONNECT = 0
+NAT_SERVERINFO = 1
+
+
+@dataclass(frozen=True)
+class RawFrame:
+    """One frame as received: {rigid-body name: (position (3,), quaternion x, y, z, w)}."""
+
+    recv_ns: int
+    bodies: Mapping[str, tuple[np.ndarray, np.ndarray]]
+
+
+def natnet_ping(host: str, port: int, timeout_s: float = 0.5) -> bool:
+    """Whether a NatNet server answers ``NAT_CONNECT`` on ``host:port`` within ``timeout_s``.
+
+    Only the reply's message id is looked at; the stream itself is libmotioncapture's.
+    """
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.settimeout(timeout_s)
+        try:
+            s.sendto(struct.pack("<HH", NAT_CONNECT, 0), (host, port))
+            deadline = time.monotonic() + timeout_s
+            while time.monotonic() < deadline:
+                data, _ = s.recvfrom(65535)
+                if len(data) >= 4 and struct.unpack_from("<H", data)[0] == NAT_SERVERINFO:
+                    return True
+        except OSError:
+            return False
+    return False
+
+
+def mock_rigid_bodies(fleet: object) -> str:
+    """libmotioncapture mock's ``rigid_bodies`` option: each fleet body at its start pose."""
+    parts = []
+    members = list(fleet.drones) + list(fleet.bodies)  # type: ignore[attr-defined]
+    for m in members:
+        x, y, z = m.start.position
+        half = math.radians(m.start.yaw_deg) / 2.0
+        parts.append(f"{m.mocap_name}({x},{y},{z},{math.cos(half)},0,0,{math.sin(half)})")
+    return ";".join(parts)
+
+
+def connect_options(host: str, options: Mapping[str, object]) -> dict[str, str]:
+    """libmotioncapture's option map: every value a string, booleans as true/false."""
+    out = {"hostname": host}
+    for key, value in options.items():
+        out[key] = ("true" if value else "false") if isinstance(value, bool) else str(value)
+    return out
+
+
+class LibmotioncaptureSource:
+    """A mocap system through libmotioncapture (``motioncapture.connect``)."""
+
+    def __init__(self, kind: str, host: str, options: Mapping[str, object]) -> None:
+        if kind not in LIBMOTIONCAPTURE_SOURCES:
+            raise ValueError(f"unknown source {kind!r}; one of {LIBMOTIONCAPTURE_SOURCES}")
+        self.kind = kind
+        self.host = host
+        self.options = connect_options(host, options)
+        self._mc: object | None = None
+
+    def open(self, stop: threading.Event, clock: Callable[[], float] = time.monotonic) -> bool:
+        """Connect; for optitrack, first wait until the server answers. False if stopped."""
+        import motioncapture
+
+        if self.kind == "optitrack":
+            port = int(self.options.get("port_command", "1510"))
+            waited = False
+            while not natnet_ping(self.host, port):
+                if not waited:
+                    log.info("waiting for a NatNet server at %s:%d", self.host, port)
+                    waited = True
+                if stop.wait(0.5):
+                    return False
+        log.info("connecting to %s at %s", self.kind, self.host)
+        self._mc = motioncapture.connect(self.kind, self.options)
+        log.info("connected to %s at %s", self.kind, self.host)
+        return True
+
+    def frames(self, stop: threading.Event) -> Iterator[RawFrame]:
+        """Frames until ``stop`` is set (checked after each frame)."""
+        mc = self._mc
+        if mc is None:
+            raise RuntimeError("open() the source first")
+        while not stop.is_set():
+            mc.waitForNextFrame()  # type: ignore[attr-defined]
+            recv_ns = time.time_ns()
+            bodies = {
+                name: (rb.position, _quat(rb.rotation))
+                for name, rb in mc.rigidBodies.items()  # type: ignore[attr-defined]
+            }
+            yield RawFrame(recv_ns, bodies)
+
+
+def _quat(rotation: object) -> np.ndarray:
+    r = rotation
+    return np.array([r.x, r.y, r.z, r.w], dtype=float)  # type: ignore[attr-defined]
+
+
+class ReplaySource:
+    """Poses from a TUM or CSV file (world frame), republished with their original timing.
+
+    Samples sharing a time form one frame. ``speed`` 2 plays twice as fast.
+    """
+
+    def __init__(self, path: str | Path, *, speed: float = 1.0, body: str | None = None) -> None:
+        path = Path(path)
+        if path.suffix.lower() == ".mcap":
+            # Hook: MCAP replay belongs to shared.recording (being written). When it
+            # lands, read its BodyPose/MocapFrame records here into RawFrames.
+            raise NotImplementedError(
+                "MCAP replay is shared.recording's; replay a TUM or CSV file for now"
+            )
+        if speed <= 0:
+            raise ValueError(f"speed must be positive, got {speed}")
+        self.path = path
+        self.speed = speed
+        self.samples: list[PoseSample] = read_trajectory(path, body)
+
+    def groups(self) -> list[tuple[float, list[PoseSample]]]:
+        """The samples grouped by time, in order."""
+        out: list[tuple[float, list[PoseSample]]] = []
+        for s in self.samples:
+            if out and out[-1][0] == s.t:
+                out[-1][1].append(s)
+            else:
+                out.append((s.t, [s]))
+        return out
+
+    def open(self, stop: threading.Event) -> bool:
+        return not stop.is_set()
+
+    def frames(self, stop: threading.Event) -> Iterator[RawFrame]:
+        """Every frame of the file at its time (scaled by ``speed``), then stop."""
+        groups = self.groups()
+        if not groups:
+            return
+        t0 = groups[0][0]
+        start = time.monotonic()
+        for t, samples in groups:
+            due = start + (t - t0) / self.speed
+            delay = due - time.monotonic()
+            if delay > 0 and stop.wait(delay):
+                return
+            if stop.is_set():
+                return
+            yield RawFrame(
+                time.time_ns(),
+                {
+                    s.body: (np.array(s.position, dtype=float), np.array(s.quaternion, dtype=float))
+                    for s in samples
+                },
+            )
