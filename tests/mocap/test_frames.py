@@ -1,0 +1,180 @@
+"""Axes, yaw, segments, and the Ingestor's bookkeeping, without processes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from services.mocap.frames import (
+    BodySpec,
+    _segment_from_pose,
+    _yaw_from_quaternion,
+    vendor_to_world,
+)
+from services.mocap.gate import Gate
+from services.mocap.ingest import Ingestor
+from services.sim.natnet import world_to_vendor
+from shared.models.pose import BodyPose, MocapFrame
+
+
+def yaw_q(yaw: float) -> tuple[float, float, float, float]:
+    return (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
+
+
+def test_motive_y_up_is_world_z_up() -> None:
+    # World up (+z) is Motive's +y; world +y is Motive's -z; x is x.
+    for world, motive in [((0, 0, 1), (0, 1, 0)), ((0, 1, 0), (0, 0, -1)), ((1, 0, 0), (1, 0, 0))]:
+        p, _ = world_to_vendor(world, (0, 0, 0, 1), "y")
+        np.testing.assert_allclose(p, motive)
+        back, _ = vendor_to_world(motive, (0, 0, 0, 1), "y")
+        np.testing.assert_allclose(back, world)
+
+
+def test_a_yaw_is_a_turn_about_motive_y() -> None:
+    _, q = world_to_vendor((0, 0, 0), yaw_q(math.pi / 2), "y")
+    np.testing.assert_allclose(q, (0, math.sin(math.pi / 4), 0, math.cos(math.pi / 4)))
+    _, back = vendor_to_world((0, 0, 0), q, "y")
+    assert _yaw_from_quaternion(back) == pytest.approx(math.pi / 2)
+
+
+@pytest.mark.parametrize("up", ["y", "z"])
+def test_round_trip_of_random_poses(up: str) -> None:
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        p = rng.normal(size=3)
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        vp, vq = world_to_vendor(p, q, up)  # type: ignore[arg-type]
+        wp, wq = vendor_to_world(vp, vq, up)  # type: ignore[arg-type]
+        np.testing.assert_allclose(wp, p, atol=1e-12)
+        np.testing.assert_allclose(wq, q, atol=1e-12)
+
+
+def test_yaw_of_tilted_bodies_is_the_heading() -> None:
+    assert _yaw_from_quaternion(yaw_q(-2.5)) == pytest.approx(-2.5)
+    # Pitched 20 deg (about body y), then yawed 1 rad: heading is still 1 rad.
+    pitch = (0.0, math.sin(0.1745), 0.0, math.cos(0.1745))
+    w1, x1, y1, z1 = yaw_q(1.0)[3], *yaw_q(1.0)[:3]
+    w2, x2, y2, z2 = pitch[3], *pitch[:3]
+    q = (
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+    )
+    assert _yaw_from_quaternion(q) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize(
+    ("axis", "yaw", "direction"),
+    [
+        ("+x", 0.0, (1, 0, 0)),
+        ("-x", 0.0, (-1, 0, 0)),
+        ("+y", 0.0, (0, 1, 0)),
+        ("-y", 0.0, (0, -1, 0)),
+        ("+y", math.pi / 2, (-1, 0, 0)),
+        ("+x", -math.pi / 2, (0, -1, 0)),
+    ],
+)
+def test_segment_is_centred_along_the_turned_axis(axis, yaw, direction) -> None:
+    seg = _segment_from_pose((1.0, 2.0, 3.0), yaw, 0.5, axis)
+    np.testing.assert_allclose(seg.mean(axis=0), (1.0, 2.0, 3.0), atol=1e-12)
+    np.testing.assert_allclose(seg[1] - seg[0], 0.5 * np.array(direction), atol=1e-12)
+
+
+def make_ingestor(rate_hz: float = 100.0) -> tuple[Ingestor, list[BodyPose], list[MocapFrame]]:
+    poses: list[BodyPose] = []
+    frames: list[MocapFrame] = []
+    specs = [BodySpec("d1", "Drone1", 0.5, "+y"), BodySpec("pointer", "pointer", 0.5, "+x")]
+    ing = Ingestor(
+        specs,
+        Gate(),
+        source="test",
+        up_axis="y",
+        rate_hz=rate_hz,
+        publish_pose=poses.append,
+        publish_frame=frames.append,
+    )
+    return ing, poses, frames
+
+
+def test_ingestor_maps_names_converts_and_publishes_valid_models() -> None:
+    ing, poses, frames = make_ingestor()
+    p, q = world_to_vendor((1.0, 2.0, 0.5), yaw_q(0.3), "y")
+    frame = ing.ingest({"Drone1": (p, q), "stranger": (p, q)}, 1_000_000_000)
+    assert [x.body for x in poses] == ["d1"]  # the pointer was never seen: nothing to say
+    pose = poses[0]
+    assert pose.tracked and pose.frame_seq == 1 and pose.stamp_ns == 1_000_000_000
+    np.testing.assert_allclose(pose.position, (1.0, 2.0, 0.5), atol=1e-12)
+    assert pose.yaw == pytest.approx(0.3)
+    # The fast path skips validation; what it builds must validate all the same.
+    assert BodyPose.model_validate_json(pose.model_dump_json()) == BodyPose.model_validate(
+        pose.model_dump()
+    )
+    MocapFrame.model_validate_json(frame.model_dump_json())
+    assert frames[0].bodies == [pose]
+    assert ing.unknown == {"stranger"}
+
+
+def test_ingestor_drops_non_finite_and_marks_missing_stale() -> None:
+    ing, poses, _ = make_ingestor()
+    q = (0.0, 0.0, 0.0, 1.0)
+    ing.ingest({"Drone1": ((0.0, 1.0, 0.0), q)}, 10_000_000)
+    ing.ingest({"Drone1": ((math.nan, 1.0, 0.0), q)}, 20_000_000)
+    ing.ingest({}, 30_000_000)
+    ing.ingest({"Drone1": ((0.0, 1.0, 0.0), q)}, 40_000_000)
+    assert [(p.tracked, p.quality) for p in poses] == [
+        (True, "ok"),
+        (False, "stale"),
+        (False, "stale"),
+        (True, "ok"),
+    ]
+    assert ing.gate.nonfinite == 1
+    assert all(p.position == poses[0].position for p in poses)
+
+
+def test_status_counts_rate_jitter_and_estimated_drops() -> None:
+    ing, _, _ = make_ingestor(rate_hz=100.0)
+    q = (0.0, 0.0, 0.0, 1.0)
+    t = 0
+    for k in range(120):
+        t += 30_000_000 if k == 60 else 10_000_000  # one gap of 3 periods: 2 frames missed
+        ing.ingest({"Drone1": ((0.0, 1.0, 0.0), q)}, t)
+    status = ing.status(t)
+    assert status.frames == 120 and status.dropped_frames == 2
+    assert status.connected and status.tracked == ["d1"] and status.untracked == ["pointer"]
+    assert 90 < status.rate_hz < 101
+    assert status.jitter_ms < 5
+    assert not ing.status(t + 10**9).connected
+
+
+def test_tick_marks_everything_stale_when_frames_stop() -> None:
+    ing, poses, _ = make_ingestor()
+    ing.ingest({"Drone1": ((0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 1.0))}, 0)
+    assert ing.tick(100_000_000) == []
+    stale = ing.tick(300_000_000)
+    assert [(p.body, p.tracked, p.quality) for p in stale] == [("d1", False, "stale")]
+    assert poses[-1] == stale[0]
+
+
+def test_fleet_mocap_section(tmp_path) -> None:
+    from shared.errors import ConfigError
+    from shared.fleet import DEFAULT_FLEET_PATH, load_fleet
+
+    mocap = load_fleet(DEFAULT_FLEET_PATH).mocap
+    assert (mocap.source, mocap.host, mocap.rate_hz, mocap.effective_up_axis) == (
+        "optitrack",
+        "127.0.0.1",
+        120.0,
+        "y",
+    )
+    assert (mocap.stale_after_ms, mocap.max_speed_mps, mocap.jump_margin_m) == (200, 5, 0.05)
+    path = tmp_path / "fleet.yaml"
+    path.write_text("mocap:\n  source: vicon\n  options: {enable_objects: true}\n")
+    vicon = load_fleet(path).mocap
+    assert vicon.effective_up_axis == "z" and vicon.options == {"enable_objects": True}
+    path.write_text("mocap:\n  source: optitrack\n  rate_hz: -1\n")
+    with pytest.raises(ConfigError, match=r"fleet.yaml:3: mocap.rate_hz"):
+        load_fleet(path)
