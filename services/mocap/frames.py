@@ -1,43 +1,52 @@
-"""From a vendor's rigid body to Wingman's world: axes, yaw, formation segment.
+"""From a vendor's rigid body to Wingman's world: axes, yaw, formation segment, wire JSON.
 
 The world is right-handed, z up, metres. OptiTrack Motive streams y up by
 default; its frame maps to the world as Motive (x, y, z) -> world (x, -z, y), a
 rotation of +90 deg about x, applied alike to positions and to a quaternion's
 vector part (so a rigid body defined level in Motive is level in the world).
 With ``up_axis='z'`` (Vicon, Qualisys, Motive set to z up) nothing changes.
+
+This is ingestion's hot path (50 bodies at 1 kHz, ``bench/mocap_ingest.py``), so
+it works on plain floats, and :func:`encode_body_pose` writes ``BodyPose`` JSON
+by hand; ``tests/mocap/test_frames.py`` checks that what it writes validates as
+the model and equals it (to the 9 significant digits written).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
 
-from services.mocap.gate import Verdict
-from shared.models.pose import BodyPose
+from services.mocap.gate import Quat, Vec3, Verdict
 
 UpAxis = Literal["y", "z"]
 SegmentAxis = Literal["+x", "-x", "+y", "-y"]
 
 
 def vendor_to_world(
-    position: npt.ArrayLike, quaternion: npt.ArrayLike, up_axis: UpAxis
-) -> tuple[np.ndarray, np.ndarray]:
+    position: Sequence[float], quaternion: Sequence[float], up_axis: UpAxis
+) -> tuple[Vec3, Quat]:
     """A pose in the vendor's frame (quaternion x, y, z, w) in the world frame."""
-    p = np.asarray(position, dtype=float).reshape(3)
-    q = np.asarray(quaternion, dtype=float).reshape(4)
+    x, y, z = position
+    qx, qy, qz, qw = quaternion
     if up_axis == "z":
-        return p, q
-    return np.array([p[0], -p[2], p[1]]), np.array([q[0], -q[2], q[1], q[3]])
+        return (x, y, z), (qx, qy, qz, qw)
+    return (x, -z, y), (qx, -qz, qy, qw)
 
 
 # TODO: use shared.geometry (yaw_from_quaternion) once it is merged; same signature.
 def _yaw_from_quaternion(q: npt.ArrayLike) -> float:
     """Yaw of the body x axis, rad CCW from world x, of a quaternion (x, y, z, w)."""
     x, y, z, w = (float(v) for v in np.asarray(q, dtype=float).reshape(4))
+    return _yaw(x, y, z, w)
+
+
+def _yaw(x: float, y: float, z: float, w: float) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
@@ -52,9 +61,17 @@ def _segment_from_pose(
     apart along ``axis`` turned by ``yaw``, in the xy plane at the body's z.
     """
     p = np.asarray(position, dtype=float).reshape(3)
+    first, second = _segment(float(p[0]), float(p[1]), float(p[2]), yaw, span_m, axis)
+    return np.array([first, second])
+
+
+def _segment(
+    x: float, y: float, z: float, yaw: float, span_m: float, axis: str
+) -> tuple[Vec3, Vec3]:
     heading = yaw + _AXIS_ANGLE[axis]
-    half = 0.5 * span_m * np.array([math.cos(heading), math.sin(heading), 0.0])
-    return np.stack([p - half, p + half])
+    hx = 0.5 * span_m * math.cos(heading)
+    hy = 0.5 * span_m * math.sin(heading)
+    return (x - hx, y - hy, z), (x + hx, y + hy, z)
 
 
 @dataclass(frozen=True)
@@ -73,25 +90,31 @@ def body_specs(fleet: object) -> list[BodySpec]:
     return [BodySpec(m.id, m.mocap_name, m.marker_span_m, m.segment_axis) for m in members]
 
 
-def _vec(a: np.ndarray) -> tuple[float, ...]:
-    return tuple(float(v) for v in a)
+def encode_body_pose(spec: BodySpec, verdict: Verdict, frame_seq: int, stamp_ns: int) -> str:
+    """``BodyPose`` JSON for ``verdict`` (world frame; every number already finite).
+
+    Numbers are written with 9 significant digits (``:.9g``, valid JSON for finite
+    floats, and about twice as fast as ``repr``): that is exact for the float32
+    values every mocap reading arrives as (NatNet, and libmotioncapture's Eigen
+    floats), and 1e-9 relative for what is derived from them. Body ids are
+    ``[A-Za-z0-9_.-]`` (the fleet file checks), so they need no escaping.
+    """
+    x, y, z = verdict.position
+    qx, qy, qz, qw = verdict.quaternion
+    yaw = _yaw(qx, qy, qz, qw)
+    (ax, ay, az), (bx, by, bz) = _segment(x, y, z, yaw, spec.span_m, spec.axis)
+    return (
+        f'{{"v":1,"body":"{spec.id}","frame_seq":{frame_seq},"stamp_ns":{stamp_ns},'
+        f'"position":[{x:.9g},{y:.9g},{z:.9g}],'
+        f'"quaternion":[{qx:.9g},{qy:.9g},{qz:.9g},{qw:.9g}],"yaw":{yaw:.9g},'
+        f'"segment":[[{ax:.9g},{ay:.9g},{az:.9g}],[{bx:.9g},{by:.9g},{bz:.9g}]],'
+        f'"tracked":{"true" if verdict.tracked else "false"},"quality":"{verdict.quality}"}}'
+    )
 
 
-def body_pose(spec: BodySpec, verdict: Verdict, frame_seq: int, stamp_ns: int) -> BodyPose:
-    """The ``BodyPose`` to publish for ``verdict`` (already in the world frame, finite)."""
-    yaw = _yaw_from_quaternion(verdict.quaternion)
-    segment = _segment_from_pose(verdict.position, yaw, spec.span_m, spec.axis)
-    # Every number here passed the gate's finiteness test, so skip re-validation:
-    # this is the hot path (see bench/mocap_ingest.py).
-    return BodyPose.model_construct(
-        v=1,
-        body=spec.id,
-        frame_seq=frame_seq,
-        stamp_ns=stamp_ns,
-        position=_vec(verdict.position),
-        quaternion=_vec(verdict.quaternion),
-        yaw=yaw,
-        segment=(_vec(segment[0]), _vec(segment[1])),
-        tracked=verdict.tracked,
-        quality=verdict.quality,
+def encode_mocap_frame(frame_seq: int, stamp_ns: int, source: str, bodies: Sequence[str]) -> str:
+    """``MocapFrame`` JSON around already-encoded ``BodyPose`` JSON texts."""
+    return (
+        f'{{"v":1,"frame_seq":{frame_seq},"stamp_ns":{stamp_ns},"source":"{source}",'
+        f'"bodies":[{",".join(bodies)}]}}'
     )

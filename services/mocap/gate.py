@@ -22,13 +22,13 @@ so nothing untrusted can be mistaken for a fresh measurement.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal
-
-import numpy as np
-import numpy.typing as npt
+from typing import Literal, NamedTuple
 
 Quality = Literal["ok", "jump", "stale"]
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
 
 
 @dataclass(frozen=True)
@@ -45,8 +45,7 @@ class GateConfig:
         return self.max_speed_mps * max(0, dt_ns) / 1e9 + self.jump_margin_m
 
 
-@dataclass(frozen=True)
-class Verdict:
+class Verdict(NamedTuple):
     """What to publish for one body: its pose and whether to trust it.
 
     ``measured_ns`` is when ``position`` was measured (the last trusted reading
@@ -54,41 +53,45 @@ class Verdict:
     """
 
     body: str
-    position: np.ndarray
-    quaternion: np.ndarray
+    position: Vec3
+    quaternion: Quat
     tracked: bool
     quality: Quality
     measured_ns: int
 
 
-@dataclass
+@dataclass(slots=True)
 class _Body:
-    position: np.ndarray | None = None
-    quaternion: np.ndarray | None = None
+    position: Vec3 | None = None
+    quaternion: Quat | None = None
     trusted_ns: int = 0
     mentioned_ns: int = 0
-    candidate: np.ndarray | None = None
+    candidate: Vec3 | None = None
     candidate_ns: int = 0
     candidate_count: int = 0
     quality: Quality = "stale"
 
 
 def finite_pose(
-    position: npt.ArrayLike | None, quaternion: npt.ArrayLike | None
-) -> tuple[np.ndarray, np.ndarray] | None:
+    position: Sequence[float] | None, quaternion: Sequence[float] | None
+) -> tuple[Vec3, Quat] | None:
     """The pose with a unit quaternion, or None if anything is non-finite or degenerate."""
     if position is None or quaternion is None:
         return None
-    p = np.asarray(position, dtype=float).reshape(-1)
-    q = np.asarray(quaternion, dtype=float).reshape(-1)
-    if p.shape != (3,) or q.shape != (4,):
+    try:
+        x, y, z = position
+        qx, qy, qz, qw = quaternion
+        x, y, z = float(x), float(y), float(z)
+        qx, qy, qz, qw = float(qx), float(qy), float(qz), float(qw)
+    except (TypeError, ValueError):
         return None
-    if not (np.all(np.isfinite(p)) and np.all(np.isfinite(q))):
+    isfinite = math.isfinite
+    if not (isfinite(x) and isfinite(y) and isfinite(z)):
         return None
-    norm = math.sqrt(float(q @ q))
-    if not math.isfinite(norm) or norm < 1e-6:
+    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)  # NaN or inf if any part is
+    if not isfinite(norm) or norm < 1e-6:
         return None
-    return p, q / norm
+    return (x, y, z), (qx / norm, qy / norm, qz / norm, qw / norm)
 
 
 @dataclass
@@ -103,8 +106,8 @@ class Gate:
     def observe(
         self,
         body: str,
-        position: npt.ArrayLike | None,
-        quaternion: npt.ArrayLike | None,
+        position: Sequence[float] | None,
+        quaternion: Sequence[float] | None,
         t_ns: int,
     ) -> Verdict | None:
         """Judge ``body``'s reading at ``t_ns`` (None: missing from the frame).
@@ -125,13 +128,12 @@ class Gate:
         p, q = pose
         if state.position is None:
             return self._trust(body, state, p, q, t_ns)
-        distance = float(np.linalg.norm(p - state.position))
-        if distance <= self.config.reach(t_ns - state.trusted_ns):
+        if math.dist(p, state.position) <= self.config.reach(t_ns - state.trusted_ns):
             return self._trust(body, state, p, q, t_ns)
         self.jumps += 1
-        if state.candidate is not None and float(
-            np.linalg.norm(p - state.candidate)
-        ) <= self.config.reach(t_ns - state.candidate_ns):
+        if state.candidate is not None and math.dist(p, state.candidate) <= self.config.reach(
+            t_ns - state.candidate_ns
+        ):
             state.candidate_count += 1
         else:
             state.candidate_count = 1
@@ -157,7 +159,7 @@ class Gate:
         state = self._bodies.get(body)
         return None if state is None else state.quality
 
-    def _trust(self, body: str, state: _Body, p: np.ndarray, q: np.ndarray, t_ns: int) -> Verdict:
+    def _trust(self, body: str, state: _Body, p: Vec3, q: Quat, t_ns: int) -> Verdict:
         state.position, state.quaternion, state.trusted_ns = p, q, t_ns
         state.candidate = None
         state.candidate_count = 0

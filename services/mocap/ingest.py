@@ -8,24 +8,31 @@ benchmark drive the same code.
 from __future__ import annotations
 
 import logging
+import math
 import statistics
 import threading
 from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 
-import numpy as np
-
-from services.mocap.frames import BodySpec, UpAxis, body_pose, vendor_to_world
+from services.mocap.frames import (
+    BodySpec,
+    UpAxis,
+    encode_body_pose,
+    encode_mocap_frame,
+    vendor_to_world,
+)
 from services.mocap.gate import Gate, Verdict
 from shared.models.mocap import MocapStatus
-from shared.models.pose import BodyPose, MocapFrame
 
 log = logging.getLogger("wingman.mocap")
 
 #: Frame intervals kept for the rate and jitter figures.
 WINDOW = 240
-_NAN3 = np.full(3, np.nan)
-_UNIT_Q = np.array([0.0, 0.0, 0.0, 1.0])
+_NAN3 = (math.nan, math.nan, math.nan)
+_UNIT_Q = (0.0, 0.0, 0.0, 1.0)
+#: publish_pose(body id, BodyPose JSON) and publish_frame(MocapFrame JSON).
+PublishPose = Callable[[str, bytes], None]
+PublishFrame = Callable[[bytes], None]
 
 
 class Ingestor:
@@ -43,8 +50,8 @@ class Ingestor:
         source: str,
         up_axis: UpAxis,
         rate_hz: float,
-        publish_pose: Callable[[BodyPose], None],
-        publish_frame: Callable[[MocapFrame], None],
+        publish_pose: PublishPose,
+        publish_frame: PublishFrame,
     ) -> None:
         self.specs = list(specs)
         self._by_name: dict[str, BodySpec] = {}
@@ -65,8 +72,8 @@ class Ingestor:
         self._last_recv_ns: int | None = None
         self._intervals: deque[float] = deque(maxlen=WINDOW)
 
-    def ingest(self, bodies: Mapping[str, tuple[object, object]], recv_ns: int) -> MocapFrame:
-        """Gate and publish one frame received at ``recv_ns``; returns the frame published."""
+    def ingest(self, bodies: Mapping[str, tuple[object, object]], recv_ns: int) -> bytes:
+        """Gate and publish one frame received at ``recv_ns``; returns the MocapFrame JSON."""
         with self._lock:
             self._count(recv_ns)
             seq = self.frames
@@ -79,7 +86,7 @@ class Ingestor:
                         log.warning("rigid body %r is not in the fleet file; ignored", name)
                     continue
                 seen[spec.id] = pose
-            poses: list[BodyPose] = []
+            poses: list[tuple[str, str]] = []
             for spec in self.specs:
                 raw = seen.get(spec.id)
                 if raw is None:
@@ -89,16 +96,14 @@ class Ingestor:
                     p, q = self._world(raw) or (_NAN3, _UNIT_Q)
                     verdict = self.gate.observe(spec.id, p, q, recv_ns)
                 if verdict is not None:
-                    poses.append(body_pose(spec, verdict, seq, recv_ns))
-            for pose in poses:
-                self._publish_pose(pose)
-            frame = MocapFrame.model_construct(
-                v=1, frame_seq=seq, stamp_ns=recv_ns, source=self.source, bodies=poses
-            )
+                    poses.append((spec.id, encode_body_pose(spec, verdict, seq, recv_ns)))
+            for body, text in poses:
+                self._publish_pose(body, text.encode())
+            frame = encode_mocap_frame(seq, recv_ns, self.source, [t for _, t in poses]).encode()
             self._publish_frame(frame)
             return frame
 
-    def _world(self, raw: tuple[object, object]) -> tuple[np.ndarray, np.ndarray] | None:
+    def _world(self, raw: tuple[object, object]) -> tuple[tuple, tuple] | None:
         try:
             return vendor_to_world(raw[0], raw[1], self.up_axis)  # type: ignore[arg-type]
         except (TypeError, ValueError):
@@ -114,15 +119,18 @@ class Ingestor:
                 self.dropped_frames += missed
         self._last_recv_ns = recv_ns
 
-    def tick(self, now_ns: int) -> list[BodyPose]:
+    def tick(self, now_ns: int) -> list[bytes]:
         """Publish, as stale, the bodies no frame has mentioned lately (the stream stopped)."""
         with self._lock:
             verdicts: list[Verdict] = self.gate.expire(now_ns)
             specs = {s.id: s for s in self.specs}
-            poses = [body_pose(specs[v.body], v, self.frames, now_ns) for v in verdicts]
-        for pose in poses:
-            self._publish_pose(pose)
-        return poses
+            poses = [
+                (v.body, encode_body_pose(specs[v.body], v, self.frames, now_ns).encode())
+                for v in verdicts
+            ]
+        for body, payload in poses:
+            self._publish_pose(body, payload)
+        return [payload for _, payload in poses]
 
     def status(self, now_ns: int) -> MocapStatus:
         """The counters now."""

@@ -20,6 +20,7 @@ import logging
 import signal
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from services.mocap.frames import body_specs
@@ -31,9 +32,8 @@ from services.mocap.sources import (
     ReplaySource,
     mock_rigid_bodies,
 )
-from shared.bus import Bus, add_zenoh_arguments, zenoh_options
+from shared.bus import JSON, Bus, add_zenoh_arguments, zenoh_options
 from shared.fleet import MocapSection, add_fleet_argument, load_fleet
-from shared.models.pose import BodyPose, MocapFrame
 
 log = logging.getLogger("wingman.mocap")
 
@@ -83,6 +83,31 @@ def settings(args: argparse.Namespace, section: MocapSection) -> MocapSection:
     return section.model_copy(update=update)
 
 
+def json_publishers(
+    bus: Bus, bodies: list[str]
+) -> tuple[Callable[[str, bytes], None], Callable[[bytes], None]]:
+    """Publish functions for the ingestor's ready-made JSON (BodyPose per body, MocapFrame).
+
+    The ingestor writes the models' JSON itself (``services/mocap/frames.py``), so
+    these put bytes on express zenoh publishers with the JSON encoding, as
+    ``Bus.publisher`` would.
+    """
+    session = bus.session
+    poses = {
+        b: session.declare_publisher(bus.keys.body_pose(b), encoding=JSON, express=True)
+        for b in bodies
+    }
+    frame = session.declare_publisher(bus.keys.mocap_frame(), encoding=JSON, express=True)
+
+    def publish_pose(body: str, payload: bytes) -> None:
+        poses[body].put(payload, encoding=JSON)
+
+    def publish_frame(payload: bytes) -> None:
+        frame.put(payload, encoding=JSON)
+
+    return publish_pose, publish_frame
+
+
 def run(args: argparse.Namespace) -> int:
     """Ingest until SIGINT/SIGTERM, or the end of a replayed file."""
     fleet = load_fleet(args.config)
@@ -116,15 +141,8 @@ def run(args: argparse.Namespace) -> int:
 
     with Bus(zenoh_options(args, fleet.zenoh)) as bus:
         bus.alive("mocap", mocap.source)
-        pose_pubs = {s.id: bus.publisher(bus.keys.body_pose(s.id)) for s in specs}
-        frame_pub = bus.publisher(bus.keys.mocap_frame())
+        publish_pose, publish_frame = json_publishers(bus, [s.id for s in specs])
         status_pub = bus.publisher(bus.keys.mocap_status())
-
-        def publish_pose(pose: BodyPose) -> None:
-            pose_pubs[pose.body].put(pose)
-
-        def publish_frame(frame: MocapFrame) -> None:
-            frame_pub.put(frame)
 
         ingestor = Ingestor(
             specs,

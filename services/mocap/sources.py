@@ -24,11 +24,9 @@ import socket
 import struct
 import threading
 import time
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-
-import numpy as np
 
 from shared.trajectory import PoseSample, read_trajectory
 
@@ -45,7 +43,7 @@ class RawFrame:
     """One frame as received: {rigid-body name: (position (3,), quaternion x, y, z, w)}."""
 
     recv_ns: int
-    bodies: Mapping[str, tuple[np.ndarray, np.ndarray]]
+    bodies: Mapping[str, tuple[Sequence[float], Sequence[float]]]
 
 
 def natnet_ping(host: str, port: int, timeout_s: float = 0.5) -> bool:
@@ -123,16 +121,11 @@ class LibmotioncaptureSource:
         while not stop.is_set():
             mc.waitForNextFrame()  # type: ignore[attr-defined]
             recv_ns = time.time_ns()
-            bodies = {
-                name: (rb.position, _quat(rb.rotation))
-                for name, rb in mc.rigidBodies.items()  # type: ignore[attr-defined]
-            }
+            bodies = {}
+            for name, rb in mc.rigidBodies.items():  # type: ignore[attr-defined]
+                r = rb.rotation
+                bodies[name] = (rb.position.tolist(), (r.x, r.y, r.z, r.w))
             yield RawFrame(recv_ns, bodies)
-
-
-def _quat(rotation: object) -> np.ndarray:
-    r = rotation
-    return np.array([r.x, r.y, r.z, r.w], dtype=float)  # type: ignore[attr-defined]
 
 
 class ReplaySource:
@@ -184,8 +177,5 @@ class ReplaySource:
                 return
             yield RawFrame(
                 time.time_ns(),
-                {
-                    s.body: (np.array(s.position, dtype=float), np.array(s.quaternion, dtype=float))
-                    for s in samples
-                },
+                {s.body: (s.position, s.quaternion) for s in samples},
             )

@@ -469,18 +469,15 @@ class NatNetServer:
             if mode == "untracked":
                 streamed.append(StreamedBody(ident, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), False))
                 continue
-            position = np.asarray(pose[0], dtype=float)
+            px, py, pz = (float(v) for v in pose[0])
+            qx, qy, qz, qw = (float(v) for v in pose[1])
             if o.noise_std_m > 0:
-                position = position + self._rng.normal(0.0, o.noise_std_m, 3)
-            p, q = world_to_vendor(position, pose[1], o.up_axis)
+                nx, ny, nz = self._rng.normal(0.0, o.noise_std_m, 3)
+                px, py, pz = px + nx, py + ny, pz + nz
+            if o.up_axis == "y":  # world_to_vendor, on plain floats (the hot path)
+                px, py, pz, qx, qy, qz = px, pz, -py, qx, qz, -qy
             streamed.append(
-                StreamedBody(
-                    ident,
-                    (float(p[0]), float(p[1]), float(p[2])),
-                    (float(q[0]), float(q[1]), float(q[2]), float(q[3])),
-                    True,
-                    o.noise_std_m,
-                )
+                StreamedBody(ident, (px, py, pz), (qx, qy, qz, qw), True, o.noise_std_m)
             )
         received = self._ticks()
         return frame_packet(

@@ -6,14 +6,18 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from services.mocap.frames import (
     BodySpec,
     _segment_from_pose,
     _yaw_from_quaternion,
+    encode_body_pose,
+    encode_mocap_frame,
     vendor_to_world,
 )
-from services.mocap.gate import Gate
+from services.mocap.gate import Gate, Verdict
 from services.mocap.ingest import Ingestor
 from services.sim.natnet import world_to_vendor
 from shared.models.pose import BodyPose, MocapFrame
@@ -87,6 +91,12 @@ def test_segment_is_centred_along_the_turned_axis(axis, yaw, direction) -> None:
 def make_ingestor(rate_hz: float = 100.0) -> tuple[Ingestor, list[BodyPose], list[MocapFrame]]:
     poses: list[BodyPose] = []
     frames: list[MocapFrame] = []
+
+    def on_pose(body: str, payload: bytes) -> None:
+        pose = BodyPose.model_validate_json(payload)  # the wire JSON must validate
+        assert pose.body == body
+        poses.append(pose)
+
     specs = [BodySpec("d1", "Drone1", 0.5, "+y"), BodySpec("pointer", "pointer", 0.5, "+x")]
     ing = Ingestor(
         specs,
@@ -94,8 +104,8 @@ def make_ingestor(rate_hz: float = 100.0) -> tuple[Ingestor, list[BodyPose], lis
         source="test",
         up_axis="y",
         rate_hz=rate_hz,
-        publish_pose=poses.append,
-        publish_frame=frames.append,
+        publish_pose=on_pose,
+        publish_frame=lambda payload: frames.append(MocapFrame.model_validate_json(payload)),
     )
     return ing, poses, frames
 
@@ -103,19 +113,70 @@ def make_ingestor(rate_hz: float = 100.0) -> tuple[Ingestor, list[BodyPose], lis
 def test_ingestor_maps_names_converts_and_publishes_valid_models() -> None:
     ing, poses, frames = make_ingestor()
     p, q = world_to_vendor((1.0, 2.0, 0.5), yaw_q(0.3), "y")
-    frame = ing.ingest({"Drone1": (p, q), "stranger": (p, q)}, 1_000_000_000)
+    ing.ingest({"Drone1": (p, q), "stranger": (p, q)}, 1_000_000_000)
     assert [x.body for x in poses] == ["d1"]  # the pointer was never seen: nothing to say
     pose = poses[0]
     assert pose.tracked and pose.frame_seq == 1 and pose.stamp_ns == 1_000_000_000
     np.testing.assert_allclose(pose.position, (1.0, 2.0, 0.5), atol=1e-12)
     assert pose.yaw == pytest.approx(0.3)
-    # The fast path skips validation; what it builds must validate all the same.
-    assert BodyPose.model_validate_json(pose.model_dump_json()) == BodyPose.model_validate(
-        pose.model_dump()
-    )
-    MocapFrame.model_validate_json(frame.model_dump_json())
-    assert frames[0].bodies == [pose]
+    q1, q2 = _segment_from_pose(pose.position, 0.3, 0.5, "+y")
+    np.testing.assert_allclose(pose.segment, (q1, q2), atol=1e-12)
+    assert frames[0].bodies == [pose] and frames[0].source == "test"
     assert ing.unknown == {"stranger"}
+
+
+finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False)
+tiny = st.floats(min_value=-1e-300, max_value=1e-300, allow_nan=False)
+
+
+@given(
+    position=st.tuples(finite, st.one_of(finite, tiny), finite),
+    quaternion=st.tuples(finite, finite, finite, finite).filter(
+        lambda q: 1e-3 < math.sqrt(sum(v * v for v in q)) < 1e6
+    ),
+    tracked=st.booleans(),
+    quality=st.sampled_from(["ok", "jump", "stale"]),
+    seq=st.integers(min_value=0, max_value=2**63),
+    stamp=st.integers(min_value=0, max_value=2**63),
+    axis=st.sampled_from(["+x", "-x", "+y", "-y"]),
+)
+def test_hand_written_json_is_the_models_json(
+    position, quaternion, tracked, quality, seq, stamp, axis
+) -> None:
+    norm = math.sqrt(sum(v * v for v in quaternion))
+    q = tuple(v / norm for v in quaternion)
+    spec = BodySpec("d-1.x_2", "whatever", 0.45, axis)
+    verdict = Verdict("d-1.x_2", position, q, tracked, quality, 0)  # type: ignore[arg-type]
+    text = encode_body_pose(spec, verdict, seq, stamp)
+    decoded = BodyPose.model_validate_json(text)
+    yaw = _yaw_from_quaternion(q)
+    seg = _segment_from_pose(position, yaw, 0.45, axis)
+    expected = BodyPose(
+        body="d-1.x_2",
+        frame_seq=seq,
+        stamp_ns=stamp,
+        position=position,
+        quaternion=q,
+        yaw=yaw,
+        segment=(tuple(seg[0]), tuple(seg[1])),
+        tracked=tracked,
+        quality=quality,
+    )
+    assert close(decoded.model_dump(), expected.model_dump())
+    frame = MocapFrame.model_validate_json(encode_mocap_frame(seq, stamp, "optitrack", [text] * 2))
+    assert (frame.frame_seq, frame.stamp_ns, frame.source) == (seq, stamp, "optitrack")
+    assert frame.bodies == [decoded, decoded]
+
+
+def close(a: object, b: object) -> bool:
+    """Equal, floats to 9 significant digits (what the encoder writes)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(close(a[k], b[k]) for k in a)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(close(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, float) or isinstance(b, float):
+        return math.isclose(a, b, rel_tol=1e-8, abs_tol=1e-300)  # type: ignore[arg-type]
+    return a == b
 
 
 def test_ingestor_drops_non_finite_and_marks_missing_stale() -> None:
@@ -154,7 +215,7 @@ def test_tick_marks_everything_stale_when_frames_stop() -> None:
     ing, poses, _ = make_ingestor()
     ing.ingest({"Drone1": ((0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 1.0))}, 0)
     assert ing.tick(100_000_000) == []
-    stale = ing.tick(300_000_000)
+    stale = [BodyPose.model_validate_json(p) for p in ing.tick(300_000_000)]
     assert [(p.body, p.tracked, p.quality) for p in stale] == [("d1", False, "stale")]
     assert poses[-1] == stale[0]
 

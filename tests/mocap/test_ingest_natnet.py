@@ -202,8 +202,8 @@ def test_tum_replay_gives_the_same_poses(
     replayed = got[: len(samples)]
     for s, p in zip(samples, replayed, strict=True):
         assert p.tracked and p.quality == "ok"
-        np.testing.assert_allclose(p.position, s.position, atol=1e-9)
-        np.testing.assert_allclose(p.quaternion, s.quaternion, atol=1e-9)
+        np.testing.assert_allclose(p.position, s.position, rtol=1e-8)
+        np.testing.assert_allclose(p.quaternion, s.quaternion, rtol=1e-8, atol=1e-12)
     # Original timing: 59 intervals of 10 ms.
     span = (replayed[-1].stamp_ns - replayed[0].stamp_ns) / 1e9
     assert 0.55 < span < 0.9, span
