@@ -38,6 +38,9 @@ from shared.fleet import MocapSection, add_fleet_argument, load_fleet
 log = logging.getLogger("wingman.mocap")
 
 SOURCES = (*LIBMOTIONCAPTURE_SOURCES, "replay")
+#: Batch a frame's puts (one write for all bodies) rather than send each at once:
+#: measured faster per frame with a subscriber attached (bench/mocap_ingest.py).
+EXPRESS = False
 STATUS_PERIOD_S = 1.0
 LOG_PERIOD_S = 10.0
 
@@ -89,15 +92,15 @@ def json_publishers(
     """Publish functions for the ingestor's ready-made JSON (BodyPose per body, MocapFrame).
 
     The ingestor writes the models' JSON itself (``services/mocap/frames.py``), so
-    these put bytes on express zenoh publishers with the JSON encoding, as
+    these put bytes on zenoh publishers with the JSON encoding, as
     ``Bus.publisher`` would.
     """
     session = bus.session
     poses = {
-        b: session.declare_publisher(bus.keys.body_pose(b), encoding=JSON, express=True)
+        b: session.declare_publisher(bus.keys.body_pose(b), encoding=JSON, express=EXPRESS)
         for b in bodies
     }
-    frame = session.declare_publisher(bus.keys.mocap_frame(), encoding=JSON, express=True)
+    frame = session.declare_publisher(bus.keys.mocap_frame(), encoding=JSON, express=EXPRESS)
 
     def publish_pose(body: str, payload: bytes) -> None:
         poses[body].put(payload, encoding=JSON)

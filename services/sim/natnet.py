@@ -682,7 +682,9 @@ def run(args: argparse.Namespace) -> int:
             "serving %s, pointer '%s'%s", fleet.body_ids(), args.pointer, " (live)" if live else ""
         )
         stop.wait(args.duration)
-        log.info("sent %d frames", server.stats.frames_sent)
+        elapsed = max(server.elapsed(), 1e-9)
+        sent = server.stats.frames_sent
+        log.info("sent %d frames in %.1f s (%.0f Hz)", sent, elapsed, sent / elapsed)
     return 0
 
 
