@@ -119,7 +119,7 @@ class Result:
     offered: str
     frames: int
     seconds: float
-    dropped: int
+    dropped: int | None
     delivered: int | None
     latencies_ns: list[int]
     total_frames: int = 0
@@ -132,18 +132,23 @@ class Result:
     def row(self) -> str:
         rate = self.frames / self.seconds if self.seconds > 0 else 0.0
         delivered = "-" if self.delivered is None else f"{self.delivered}/{self.total_frames}"
+        dropped = "-" if self.dropped is None else str(self.dropped)
+        goals = (
+            ("yes" if rate >= 1000 else "no") + " / " + ("yes" if self.pct(0.99) <= 0.5 else "no")
+        )
         return (
             f"| {self.scenario} | {self.bodies} | {self.offered} | {rate:.0f} | "
-            f"{self.dropped} | {delivered} | {self.pct(0.5):.3f} | {self.pct(0.99):.3f} | "
+            f"{dropped} | {delivered} | {self.pct(0.5):.3f} | {self.pct(0.99):.3f} | "
             f"{self.pct(1.0):.3f} | {self.pct(0.5, self.delivery_ns):.3f} | "
-            f"{self.pct(0.99, self.delivery_ns):.3f} |"
+            f"{self.pct(0.99, self.delivery_ns):.3f} | {goals} |"
         )
 
 
 HEADER = (
     "| scenario | bodies | offered | frames/s ingested | dropped (est.) | frames delivered | "
-    "p50 ms | p99 ms | max ms | delivered p50 ms | delivered p99 ms |\n"
-    "|---|---|---|---|---|---|---|---|---|---|---|"
+    "p50 ms | p99 ms | max ms | delivered p50 ms | delivered p99 ms | "
+    ">= 1000/s / p99 <= 0.5 ms |\n"
+    "|---|---|---|---|---|---|---|---|---|---|---|---|"
 )
 
 
@@ -273,7 +278,9 @@ def one(scenario: str, args: argparse.Namespace, bus: Bus, tmp: Path, py: str) -
         source = LibmotioncaptureSource(
             "mock", "localhost", {"rigid_bodies": rb, "frequency": 100000}
         )
-        return ingest_for(source, bus, specs, args.seconds, 100000, "mock", "unthrottled")
+        result = ingest_for(source, bus, specs, args.seconds, 100000, "mock", "unthrottled")
+        result.dropped = None  # the mock has no nominal rate to miss
+        return result
     command_port = free_port(socket.SOCK_DGRAM)
     data_port = free_port(socket.SOCK_DGRAM)
     fleet = tmp / "fleet.yaml"
@@ -301,17 +308,20 @@ def one(scenario: str, args: argparse.Namespace, bus: Bus, tmp: Path, py: str) -
     return result
 
 
-def write_doc(table: str, command: str) -> None:
+def write_doc(table: str, command: str, where: str) -> None:
     section = (
         f"{SECTION}\n\n"
-        f"`{command}` ({time.strftime('%Y-%m-%d')}; {machine()}).\n\n"
+        f"`{command}` ({time.strftime('%Y-%m-%d')}; {where}).\n\n"
         "Through the service's own classes (libmotioncapture source, gate, JSON, Zenoh "
         "puts to a router, a subscriber process receiving). Latency: from "
         "`waitForNextFrame()` returning to the frame's last Zenoh put returning. "
         "Goals: >= 1000 frames/s, p99 <= 0.5 ms. 'dropped (est.)' counts gaps past the "
         "expected period; 'frames delivered' is MocapFrames the subscriber process got "
         "of those put (warm-up included), and 'delivered' latency is from the frame's "
-        "receipt stamp to the subscriber's callback (same clock).\n\n"
+        "receipt stamp to the subscriber's callback (same clock). Router, subscriber, "
+        "NatNet server and ingestion share the machine's CPUs, and the load average "
+        "is given because the tail moves with it: on a busy 2-CPU machine the p99 is "
+        "scheduling delay, not ingestion work (compare p50).\n\n"
         f"{table}\n"
     )
     text = DOC.read_text() if DOC.exists() else "# Benchmarks\n\nOne section per benchmark.\n"
@@ -335,13 +345,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--write", action="store_true", help=f"write the table to {DOC}")
     args = parser.parse_args(argv)
-    print(f"machine: {machine()}", file=sys.stderr)
+    where = machine()
+    print(f"machine: {where}", file=sys.stderr)
     results = run(args)
     table = "\n".join([HEADER, *(r.row() for r in results)])
     print(table)
     if args.write:
         shown = " ".join(argv) if argv is not None else " ".join(sys.argv[1:])
-        write_doc(table, f"python -m bench.mocap_ingest {shown}".strip())
+        write_doc(table, f"python -m bench.mocap_ingest {shown}".strip(), where)
     return 0
 
 
