@@ -320,8 +320,8 @@ def write_doc(table: str, command: str, where: str) -> None:
         "of those put (warm-up included), and 'delivered' latency is from the frame's "
         "receipt stamp to the subscriber's callback (same clock). Router, subscriber, "
         "NatNet server and ingestion share the machine's CPUs, and the load average "
-        "is given because the tail moves with it: on a busy 2-CPU machine the p99 is "
-        "scheduling delay, not ingestion work (compare p50).\n\n"
+        "is given because the tail moves with it: every frame here is the same work, so "
+        "on a busy 2-CPU machine the p99 is set mostly by scheduling (compare p50).\n\n"
         f"{table}\n"
     )
     text = DOC.read_text() if DOC.exists() else "# Benchmarks\n\nOne section per benchmark.\n"

@@ -202,8 +202,8 @@ def test_tum_replay_gives_the_same_poses(
     replayed = got[: len(samples)]
     for s, p in zip(samples, replayed, strict=True):
         assert p.tracked and p.quality == "ok"
-        np.testing.assert_allclose(p.position, s.position, rtol=1e-8)
-        np.testing.assert_allclose(p.quaternion, s.quaternion, rtol=1e-8, atol=1e-12)
+        assert p.position == s.position
+        np.testing.assert_allclose(p.quaternion, s.quaternion, atol=1e-15)  # renormalised
     # Original timing: 59 intervals of 10 ms.
     span = (replayed[-1].stamp_ns - replayed[0].stamp_ns) / 1e9
     assert 0.55 < span < 0.9, span
@@ -218,3 +218,22 @@ def test_cli_help_lists_the_sources() -> None:
     ).stdout.decode()
     for source in ("optitrack", "vicon", "qualisys", "vrpn", "mock", "replay"):
         assert source in out
+
+
+def test_mock_source_publishes_the_fleet_at_its_start_poses(
+    bus: Bus, zenoh_router: str, fleet_file
+) -> None:
+    """libmotioncapture's mock backend, filled from the fleet file, z up."""
+    from tests.support.procs import running
+
+    fleet, _ = fleet_file
+    got: dict[str, BodyPose] = {}
+    bus.subscribe(bus.keys.body_pose("*"), BodyPose, lambda p: got.__setitem__(p.body, p))
+    cmd = wingman_command(
+        "mocap", "--config", str(fleet), "--connect", zenoh_router, "--source", "mock"
+    )
+    with running(cmd):
+        wait_for(lambda: set(got) == set(START), timeout=20, what="every body from the mock")
+        for pose in got.values():
+            assert_start_pose(pose)
+        assert bus.alive_now(bus.keys.alive("mocap", "*")) == ["wingman/alive/mocap/mock"]
