@@ -7,9 +7,9 @@ vector part (so a rigid body defined level in Motive is level in the world).
 With ``up_axis='z'`` (Vicon, Qualisys, Motive set to z up) nothing changes.
 
 This is ingestion's hot path (50 bodies at 1 kHz, ``bench/mocap_ingest.py``), so
-it works on plain floats, and :func:`encode_body_pose` writes ``BodyPose`` JSON
-by hand; ``tests/mocap/test_frames.py`` checks that what it writes validates as
-the model and equals it (to the 9 significant digits written).
+it works on plain floats, and :func:`encode_body_pose` serialises plain data
+rather than building models; ``tests/mocap/test_frames.py`` checks that the bytes
+are exactly the models' JSON.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
+from pydantic_core import to_json
 
 from services.mocap.gate import Quat, Vec3, Verdict
 
@@ -90,31 +91,35 @@ def body_specs(fleet: object) -> list[BodySpec]:
     return [BodySpec(m.id, m.mocap_name, m.marker_span_m, m.segment_axis) for m in members]
 
 
-def encode_body_pose(spec: BodySpec, verdict: Verdict, frame_seq: int, stamp_ns: int) -> str:
+def encode_body_pose(spec: BodySpec, verdict: Verdict, frame_seq: int, stamp_ns: int) -> bytes:
     """``BodyPose`` JSON for ``verdict`` (world frame; every number already finite).
 
-    Numbers are written with 9 significant digits (``:.9g``, valid JSON for finite
-    floats, and about twice as fast as ``repr``): that is exact for the float32
-    values every mocap reading arrives as (NatNet, and libmotioncapture's Eigen
-    floats), and 1e-9 relative for what is derived from them. Body ids are
-    ``[A-Za-z0-9_.-]`` (the fleet file checks), so they need no escaping.
+    Written by pydantic-core's serializer (the one ``model_dump_json`` uses) from
+    plain data, in the model's field order, so it is byte for byte the model's
+    JSON without building the model.
     """
     x, y, z = verdict.position
     qx, qy, qz, qw = verdict.quaternion
     yaw = _yaw(qx, qy, qz, qw)
-    (ax, ay, az), (bx, by, bz) = _segment(x, y, z, yaw, spec.span_m, spec.axis)
-    return (
-        f'{{"v":1,"body":"{spec.id}","frame_seq":{frame_seq},"stamp_ns":{stamp_ns},'
-        f'"position":[{x:.9g},{y:.9g},{z:.9g}],'
-        f'"quaternion":[{qx:.9g},{qy:.9g},{qz:.9g},{qw:.9g}],"yaw":{yaw:.9g},'
-        f'"segment":[[{ax:.9g},{ay:.9g},{az:.9g}],[{bx:.9g},{by:.9g},{bz:.9g}]],'
-        f'"tracked":{"true" if verdict.tracked else "false"},"quality":"{verdict.quality}"}}'
+    return to_json(
+        {
+            "v": 1,
+            "body": spec.id,
+            "frame_seq": frame_seq,
+            "stamp_ns": stamp_ns,
+            "position": verdict.position,
+            "quaternion": verdict.quaternion,
+            "yaw": yaw,
+            "segment": _segment(x, y, z, yaw, spec.span_m, spec.axis),
+            "tracked": verdict.tracked,
+            "quality": verdict.quality,
+        }
     )
 
 
-def encode_mocap_frame(frame_seq: int, stamp_ns: int, source: str, bodies: Sequence[str]) -> str:
-    """``MocapFrame`` JSON around already-encoded ``BodyPose`` JSON texts."""
-    return (
-        f'{{"v":1,"frame_seq":{frame_seq},"stamp_ns":{stamp_ns},"source":"{source}",'
-        f'"bodies":[{",".join(bodies)}]}}'
-    )
+def encode_mocap_frame(
+    frame_seq: int, stamp_ns: int, source: str, bodies: Sequence[bytes]
+) -> bytes:
+    """``MocapFrame`` JSON around already-encoded ``BodyPose`` JSON."""
+    head = to_json({"v": 1, "frame_seq": frame_seq, "stamp_ns": stamp_ns, "source": source})
+    return head[:-1] + b',"bodies":[' + b",".join(bodies) + b"]}"

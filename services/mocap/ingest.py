@@ -86,7 +86,7 @@ class Ingestor:
                         log.warning("rigid body %r is not in the fleet file; ignored", name)
                     continue
                 seen[spec.id] = pose
-            poses: list[tuple[str, str]] = []
+            poses: list[tuple[str, bytes]] = []
             for spec in self.specs:
                 raw = seen.get(spec.id)
                 if raw is None:
@@ -97,9 +97,9 @@ class Ingestor:
                     verdict = self.gate.observe(spec.id, p, q, recv_ns)
                 if verdict is not None:
                     poses.append((spec.id, encode_body_pose(spec, verdict, seq, recv_ns)))
-            for body, text in poses:
-                self._publish_pose(body, text.encode())
-            frame = encode_mocap_frame(seq, recv_ns, self.source, [t for _, t in poses]).encode()
+            for body, payload in poses:
+                self._publish_pose(body, payload)
+            frame = encode_mocap_frame(seq, recv_ns, self.source, [p for _, p in poses])
             self._publish_frame(frame)
             return frame
 
@@ -125,8 +125,7 @@ class Ingestor:
             verdicts: list[Verdict] = self.gate.expire(now_ns)
             specs = {s.id: s for s in self.specs}
             poses = [
-                (v.body, encode_body_pose(specs[v.body], v, self.frames, now_ns).encode())
-                for v in verdicts
+                (v.body, encode_body_pose(specs[v.body], v, self.frames, now_ns)) for v in verdicts
             ]
         for body, payload in poses:
             self._publish_pose(body, payload)

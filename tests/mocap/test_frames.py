@@ -162,21 +162,17 @@ def test_hand_written_json_is_the_models_json(
         tracked=tracked,
         quality=quality,
     )
-    assert close(decoded.model_dump(), expected.model_dump())
-    frame = MocapFrame.model_validate_json(encode_mocap_frame(seq, stamp, "optitrack", [text] * 2))
-    assert (frame.frame_seq, frame.stamp_ns, frame.source) == (seq, stamp, "optitrack")
-    assert frame.bodies == [decoded, decoded]
-
-
-def close(a: object, b: object) -> bool:
-    """Equal, floats to 9 significant digits (what the encoder writes)."""
-    if isinstance(a, dict) and isinstance(b, dict):
-        return a.keys() == b.keys() and all(close(a[k], b[k]) for k in a)
-    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
-        return len(a) == len(b) and all(close(x, y) for x, y in zip(a, b, strict=True))
-    if isinstance(a, float) or isinstance(b, float):
-        return math.isclose(a, b, rel_tol=1e-8, abs_tol=1e-300)  # type: ignore[arg-type]
-    return a == b
+    assert decoded == expected
+    assert text == expected.model_dump_json().encode()  # byte for byte
+    frame = encode_mocap_frame(seq, stamp, "optitrack", [text, text])
+    assert (
+        frame
+        == MocapFrame(
+            frame_seq=seq, stamp_ns=stamp, source="optitrack", bodies=[expected, expected]
+        )
+        .model_dump_json()
+        .encode()
+    )
 
 
 def test_ingestor_drops_non_finite_and_marks_missing_stale() -> None:
