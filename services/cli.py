@@ -35,6 +35,7 @@ ROLES: dict[str, tuple[str, str]] = {
     "hover": ("services.client.command", "tell drones (or --all) to hover, through the API"),
     "emergency": ("services.client.command", "cut the motors of drones (or --all), via the API"),
     "reset": ("services.client.command", "reset drones' emergency state, through the API"),
+    "mocap": ("services.mocap.main", "read motion capture, publish gated body poses"),
 }
 
 
