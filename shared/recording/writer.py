@@ -1,0 +1,513 @@
+"""Writing Zenoh traffic to MCAP: :class:`FlightRecorder`.
+
+One channel per key (topic = the key), registered with its schema the first time
+the key is written to a file part. Messages are the wire payloads unchanged
+(message encoding ``json``), in zstd-compressed chunks, with explicit integer
+nanosecond times: ``log_time`` is when the recorder received the message,
+``publish_time`` is the message's own stamp (``stamp_ns``; ``assigned_at_ns`` for
+a formation assignment) when it has a valid one, else ``log_time``.
+
+Crash safety: a chunk is written only once it is complete, so a file cut short
+holds every chunk before the cut. The mcap Writer closes a chunk by itself only
+when it outgrows ``chunk_size``; :meth:`FlightRecorder.flush_if_due` also closes
+it once ``flush_interval_s`` has passed since the last flush, through the Writer's
+public ``flush()`` (it finishes the open chunk and its message indexes, writes
+them out and flushes the stream; mcap 1.6 has it). Once flushed, the chunk is the
+operating system's and survives the process being killed, so a crash loses at
+most the last ``flush_interval_s`` of messages. A background thread then fsyncs
+the file, so that a power cut loses little more, without the writer ever waiting
+on the disk.
+
+An mcap release without ``Writer.flush()`` gets the same from the Writer's own
+chunk-finishing method (``_Writer__finalize_chunk``, the one ``finish()`` calls),
+and the stream is then flushed here.
+
+Rotation: with a split size or duration, the recording is a numbered set of
+complete MCAP files (``run_000.mcap``, ``run_001.mcap``, ...); each part has its
+own header, ``wingman`` metadata, schemas, channels, summary and index.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import os
+import socket
+import threading
+import time
+import tomllib
+from collections import Counter
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from importlib import metadata as importlib_metadata
+from pathlib import Path
+from typing import IO
+
+from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+from pydantic import BaseModel, ValidationError
+
+from shared.keys import Keys
+from shared.recording.schemas import (
+    MESSAGE_ENCODING,
+    model_for_key,
+    schema_for_model,
+    stamp_field,
+)
+
+log = logging.getLogger(__name__)
+
+#: Name of the metadata record every Wingman recording carries.
+METADATA_NAME = "wingman"
+#: Chunks are closed once their uncompressed records pass this many bytes...
+DEFAULT_CHUNK_SIZE = 1024 * 1024
+#: ...and at least this often, s.
+DEFAULT_FLUSH_INTERVAL_S = 1.0
+#: Bytes a message record adds to its payload inside a chunk (opcode, length,
+#: channel, sequence, two times) and in its message index entry.
+MESSAGE_OVERHEAD = 1 + 8 + 2 + 4 + 8 + 8 + 16
+_MAX_U64 = 2**64
+
+
+def wingman_version() -> str:
+    """Wingman's version: the installed distribution's, else the checkout's pyproject."""
+    with contextlib.suppress(importlib_metadata.PackageNotFoundError):
+        return importlib_metadata.version("wingman")
+    pyproject = Path(__file__).resolve().parents[2] / "pyproject.toml"
+    try:
+        return str(tomllib.loads(pyproject.read_text(encoding="utf-8"))["project"]["version"])
+    except (OSError, KeyError, tomllib.TOMLDecodeError):
+        return "unknown"
+
+
+def part_path(base: str | Path, index: int) -> Path:
+    """The ``index``-th part of a split recording: ``runs/a.mcap`` -> ``runs/a_003.mcap``."""
+    base = Path(base)
+    return base.with_name(f"{base.stem}_{index:03d}{base.suffix or '.mcap'}")
+
+
+def _not_json_constant(name: str) -> object:
+    raise ValueError(f"{name} is not JSON")
+
+
+def parse_json(payload: bytes) -> object:
+    """Strict JSON: NaN and Infinity, which Python's json accepts, are refused."""
+    return json.loads(payload, parse_constant=_not_json_constant)
+
+
+def _valid_time(value: object) -> bool:
+    return type(value) is int and 0 <= value < _MAX_U64
+
+
+@dataclass
+class RecorderStats:
+    """What a recorder did, per key."""
+
+    written: Counter[str] = field(default_factory=Counter)
+    #: Payloads that were not JSON: not recorded.
+    skipped: Counter[str] = field(default_factory=Counter)
+    #: JSON payloads on a known key that did not validate as its model: recorded
+    #: as they were, with publish_time = log_time.
+    invalid: Counter[str] = field(default_factory=Counter)
+    #: Every file part opened, in order.
+    parts: list[Path] = field(default_factory=list)
+    #: Chunks closed early by the flush timer.
+    timed_flushes: int = 0
+
+    def total_written(self) -> int:
+        """Messages written across every key and part."""
+        return sum(self.written.values())
+
+    def total_skipped(self) -> int:
+        """Payloads skipped across every key."""
+        return sum(self.skipped.values())
+
+
+@dataclass
+class _Part:
+    """One open MCAP file of a recording."""
+
+    index: int
+    path: Path
+    file: IO[bytes]
+    writer: Writer
+    schemas: dict[type[BaseModel], int] = field(default_factory=dict)
+    channels: dict[str, int] = field(default_factory=dict)
+    sequences: Counter[int] = field(default_factory=Counter)
+    first_log_time_ns: int | None = None
+    messages: int = 0
+    #: Bytes added to the chunk in progress, uncompressed.
+    pending: int = 0
+    #: The stream position after the last chunk the Writer wrote out.
+    written_to: int = 0
+    #: Whether anything went into the Writer since the last flush.
+    dirty: bool = False
+
+
+class FlightRecorder:
+    """Writes payloads of Zenoh keys to an MCAP file (or a numbered set of them).
+
+    Thread-safe: every method takes one lock, so a timer thread may call
+    :meth:`flush_if_due` while another thread writes. Files are created
+    exclusively: an existing file is never overwritten.
+
+    Args:
+        path: the file; with a split size or duration, the base name of the parts.
+        keys: the key space, for the models of known keys.
+        fleet_text: the fleet file's text, stored in the ``wingman`` metadata.
+        metadata: more ``wingman`` metadata (string to string).
+        chunk_size: close a chunk once its uncompressed records pass this, bytes.
+        flush_interval_s: close the open chunk at least this often, s.
+        split_size_bytes: start a new part before one grows past this, bytes.
+        split_duration_s: start a new part once one spans this much log time, s.
+        fsync: fsync each part after every flush (in a background thread), so
+            that a power cut loses little more than a crash.
+        compression: of the chunks.
+        clock: monotonic seconds, for the flush timer.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        keys: Keys | None = None,
+        fleet_text: str = "",
+        metadata: Mapping[str, str] | None = None,
+        chunk_size: int = DEFAULT_CHUNK_SIZE,
+        flush_interval_s: float = DEFAULT_FLUSH_INTERVAL_S,
+        split_size_bytes: int | None = None,
+        split_duration_s: float | None = None,
+        fsync: bool = True,
+        compression: CompressionType = CompressionType.ZSTD,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        if chunk_size <= 0:
+            raise ValueError(f"chunk_size must be positive, got {chunk_size}")
+        if not flush_interval_s > 0:
+            raise ValueError(f"flush_interval_s must be positive, got {flush_interval_s}")
+        if split_size_bytes is not None and split_size_bytes <= 0:
+            raise ValueError(f"split_size_bytes must be positive, got {split_size_bytes}")
+        if split_duration_s is not None and not split_duration_s > 0:
+            raise ValueError(f"split_duration_s must be positive, got {split_duration_s}")
+        self.path = Path(path)
+        self.keys = keys or Keys()
+        self.stats = RecorderStats()
+        self._fleet_text = fleet_text
+        self._metadata = dict(metadata or {})
+        self._chunk_size = chunk_size
+        self._flush_interval_s = flush_interval_s
+        self._split_size = split_size_bytes
+        self._split_duration_ns = (
+            None if split_duration_s is None else int(split_duration_s * 1_000_000_000)
+        )
+        self._syncer: _BackgroundSync | None = None
+        self._compression = compression
+        self._clock = clock
+        self._lock = threading.RLock()
+        self._models: dict[str, type[BaseModel] | None] = {}
+        self._last_flush = clock()
+        self._part: _Part | None = None
+        self._closed = False
+        self._open_part(0)
+        if fsync:
+            self._syncer = _BackgroundSync()
+
+    @property
+    def splitting(self) -> bool:
+        """Whether the recording is a numbered set of parts."""
+        return self._split_size is not None or self._split_duration_ns is not None
+
+    @property
+    def current_path(self) -> Path:
+        """The part being written."""
+        with self._lock:
+            return self.stats.parts[-1]
+
+    def __enter__(self) -> FlightRecorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- writing ------------------------------------------------------------------
+
+    def write(
+        self,
+        key: str,
+        payload: bytes,
+        log_time_ns: int,
+        publish_time_ns: int | None = None,
+    ) -> bool:
+        """Record one payload received on ``key``; False if it was skipped (not JSON).
+
+        ``publish_time_ns`` defaults to the message's own stamp when it has a
+        valid one, else ``log_time_ns``.
+        """
+        if not _valid_time(log_time_ns):
+            raise ValueError(f"log_time_ns must be an integer ns in [0, 2^64), got {log_time_ns}")
+        if publish_time_ns is not None and not _valid_time(publish_time_ns):
+            raise ValueError(
+                f"publish_time_ns must be an integer ns in [0, 2^64), got {publish_time_ns}"
+            )
+        payload = bytes(payload)
+        with self._lock:
+            if self._closed:
+                raise RuntimeError("the recorder is closed")
+            model = self._model_for(key)
+            stamp = self._stamp(key, model, payload)
+            if stamp is False:
+                self.stats.skipped[key] += 1
+                return False
+            if publish_time_ns is None:
+                publish_time_ns = stamp if _valid_time(stamp) else log_time_ns
+            self._rotate_if_due(log_time_ns, len(payload))
+            part = self._current()
+            channel_id = self._channel(part, key, model)
+            part.writer.add_message(
+                channel_id=channel_id,
+                log_time=log_time_ns,
+                data=payload,
+                publish_time=publish_time_ns,
+                sequence=part.sequences[channel_id] % 2**32,
+            )
+            part.sequences[channel_id] += 1
+            part.messages += 1
+            part.dirty = True
+            if part.first_log_time_ns is None:
+                part.first_log_time_ns = log_time_ns
+            self._account(part, len(payload) + MESSAGE_OVERHEAD)
+            self.stats.written[key] += 1
+            self.flush_if_due()
+            return True
+
+    def _model_for(self, key: str) -> type[BaseModel] | None:
+        if key not in self._models:
+            self._models[key] = model_for_key(key, self.keys)
+        return self._models[key]
+
+    def _stamp(self, key: str, model: type[BaseModel] | None, payload: bytes) -> object:
+        """The payload's own stamp (None if it has none), or False if it is not JSON."""
+        if model is not None:
+            try:
+                message = model.model_validate_json(payload)
+            except ValidationError:
+                pass
+            else:
+                name = stamp_field(model)
+                return getattr(message, name) if name else None
+        try:
+            value = parse_json(payload)
+        except ValueError:  # includes UnicodeDecodeError
+            return False
+        if model is not None:
+            self.stats.invalid[key] += 1
+            if self.stats.invalid[key] == 1:
+                log.warning("recording a payload on %s that is not a %s", key, model.__name__)
+            return None
+        return value.get("stamp_ns") if isinstance(value, dict) else None
+
+    def _channel(self, part: _Part, key: str, model: type[BaseModel] | None) -> int:
+        channel_id = part.channels.get(key)
+        if channel_id is not None:
+            return channel_id
+        schema_id = 0
+        if model is not None:
+            schema_id = part.schemas.get(model, 0)
+            if not schema_id:
+                schema = schema_for_model(model)
+                schema_id = part.writer.register_schema(
+                    name=schema.name, encoding=schema.encoding, data=schema.data
+                )
+                part.schemas[model] = schema_id
+                self._account(part, len(schema.data) + 64)
+        channel_id = part.writer.register_channel(
+            topic=key, message_encoding=MESSAGE_ENCODING, schema_id=schema_id
+        )
+        part.channels[key] = channel_id
+        self._account(part, len(key) + 64)
+        return channel_id
+
+    def _account(self, part: _Part, added: int) -> None:
+        """Keep track of the bytes in the open chunk (the Writer may just have closed it)."""
+        position = part.file.tell()
+        if position != part.written_to:
+            part.written_to = position
+            part.pending = 0
+        else:
+            part.pending += added
+
+    # -- flushing -----------------------------------------------------------------
+
+    def seconds_until_flush(self) -> float:
+        """How long until the flush timer is due, s (0 if it is)."""
+        with self._lock:
+            return max(0.0, self._last_flush + self._flush_interval_s - self._clock())
+
+    def flush_if_due(self) -> bool:
+        """Close the open chunk if ``flush_interval_s`` has passed since the last flush."""
+        with self._lock:
+            if self._closed or self._clock() - self._last_flush < self._flush_interval_s:
+                return False
+            part = self._current()
+            had_data = part.dirty
+            self.flush()
+            if had_data:
+                self.stats.timed_flushes += 1
+            return had_data
+
+    def flush(self) -> None:
+        """Close the open chunk, write it and its indexes out; fsync in the background."""
+        with self._lock:
+            self._last_flush = self._clock()
+            if self._closed:
+                return
+            part = self._current()
+            if not part.dirty:
+                return
+            _end_chunk(part.writer)
+            part.file.flush()
+            if self._syncer is not None:
+                self._syncer.request(part.file.fileno())
+            part.written_to = part.file.tell()
+            part.pending = 0
+            part.dirty = False
+
+    # -- parts --------------------------------------------------------------------
+
+    def size_estimate(self) -> int:
+        """Bytes of the current part so far, counting the open chunk uncompressed."""
+        with self._lock:
+            part = self._current()
+            return part.file.tell() + part.pending
+
+    def _rotate_if_due(self, log_time_ns: int, payload_size: int) -> None:
+        part = self._current()
+        if not self.splitting or part.messages == 0:
+            return
+        too_big = (
+            self._split_size is not None
+            and self.size_estimate() + payload_size + MESSAGE_OVERHEAD > self._split_size
+        )
+        too_long = (
+            self._split_duration_ns is not None
+            and part.first_log_time_ns is not None
+            and log_time_ns - part.first_log_time_ns >= self._split_duration_ns
+        )
+        if too_big or too_long:
+            self._close_part()
+            self._open_part(part.index + 1)
+
+    def _open_part(self, index: int) -> None:
+        path = part_path(self.path, index) if self.splitting else self.path
+        path.parent.mkdir(parents=True, exist_ok=True)
+        stream = open(path, "xb")  # noqa: SIM115 - owned by the part, closed in _close_part
+        try:
+            writer = Writer(stream, chunk_size=self._chunk_size, compression=self._compression)
+            writer.start(profile="", library=f"wingman/{wingman_version()} {LIBRARY_IDENTIFIER}")
+            writer.add_metadata(METADATA_NAME, self._metadata_record(index))
+            stream.flush()
+        except BaseException:
+            stream.close()
+            raise
+        self._part = _Part(
+            index=index, path=path, file=stream, writer=writer, written_to=stream.tell()
+        )
+        self.stats.parts.append(path)
+        log.info("recording to %s", path)
+
+    def _metadata_record(self, index: int) -> dict[str, str]:
+        record = {
+            "wingman_version": wingman_version(),
+            "prefix": self.keys.prefix,
+            "fleet": self._fleet_text,
+            "host": socket.gethostname(),
+            "created_ns": str(time.time_ns()),
+            "part": str(index),
+        }
+        record.update(self._metadata)
+        return record
+
+    def _close_part(self) -> None:
+        part, self._part = self._part, None
+        if part is None:
+            return
+        try:
+            part.writer.finish()
+            part.file.flush()
+            if self._syncer is not None:
+                self._syncer.request(part.file.fileno())
+        finally:
+            part.file.close()
+        log.info("closed %s: %d messages", part.path, part.messages)
+
+    def _current(self) -> _Part:
+        if self._part is None:
+            raise RuntimeError("the recorder has no open file")
+        return self._part
+
+    def close(self) -> None:
+        """Write the summary and index of the current part and close it (idempotent)."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            try:
+                self._close_part()
+            finally:
+                if self._syncer is not None:
+                    self._syncer.stop()
+
+
+class _BackgroundSync:
+    """fsyncs files in a thread of its own, so that the writer never waits on the disk.
+
+    Each request fsyncs a duplicate of the file descriptor, so a part may be
+    closed (and the next one opened) while its last sync is still running.
+    """
+
+    def __init__(self) -> None:
+        self._cond = threading.Condition()
+        self._pending: list[int] = []
+        self._stopping = False
+        self._thread = threading.Thread(target=self._run, name="record-fsync", daemon=True)
+        self._thread.start()
+
+    def request(self, fileno: int) -> None:
+        """fsync the file open as ``fileno`` soon."""
+        fd = os.dup(fileno)
+        with self._cond:
+            self._pending.append(fd)
+            self._cond.notify()
+
+    def _run(self) -> None:
+        while True:
+            with self._cond:
+                while not self._pending and not self._stopping:
+                    self._cond.wait()
+                fds, self._pending = self._pending, []
+                stopping = self._stopping
+            for fd in fds:
+                try:
+                    os.fsync(fd)
+                except OSError as err:
+                    log.warning("fsync failed: %s", err)
+                finally:
+                    os.close(fd)
+            if stopping and not fds:
+                return
+
+    def stop(self) -> None:
+        """Finish the requests made so far, then end the thread."""
+        with self._cond:
+            self._stopping = True
+            self._cond.notify()
+        self._thread.join()
+
+
+def _end_chunk(writer: Writer) -> None:
+    """Finish the Writer's open chunk now and write everything it buffers out."""
+    flush = getattr(writer, "flush", None)
+    if flush is not None:
+        flush()
+    else:  # mcap < 1.6: the method finish() itself uses to close the last chunk
+        writer._Writer__finalize_chunk()  # type: ignore[attr-defined]
