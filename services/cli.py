@@ -21,6 +21,7 @@ from collections.abc import Sequence
 #: subcommand -> (module, one-line help)
 ROLES: dict[str, tuple[str, str]] = {
     "router": ("services.router.main", "run a Zenoh router (a Python session in router mode)"),
+    "record": ("services.record.main", "record every key to an MCAP file"),
 }
 
 

@@ -1,0 +1,1 @@
+"""``wingman record``: every key of the fleet into an MCAP file."""

@@ -1,0 +1,252 @@
+"""``wingman record [-o runs/DATE.mcap] [--keys 'wingman/**']``: every key to an MCAP file.
+
+One Zenoh subscriber on the key expression. Its callback only stamps the
+receive time and enqueues ``(payload, key, time.time_ns())``; a writer thread
+does everything else (parsing, compression, disk), so Zenoh's thread never waits
+on the disk. If the queue is full (the disk has stalled) the newest payload is
+dropped and counted rather than blocking Zenoh.
+
+SIGINT or SIGTERM: stop subscribing, write what is queued, close the file with
+its summary and index. ``kill -9``: the file keeps every chunk written up to
+the last flush, at most ``--flush-interval`` ago. See ``docs/recording.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import queue
+import re
+import signal
+import socket
+import threading
+import time
+from datetime import datetime
+from pathlib import Path
+
+import zenoh
+
+from shared.bus import Bus, add_zenoh_arguments, zenoh_options
+from shared.fleet import add_fleet_argument, fleet_path, load_fleet
+from shared.keys import Keys
+from shared.recording.writer import DEFAULT_FLUSH_INTERVAL_S, FlightRecorder
+
+log = logging.getLogger("wingman.record")
+
+_STOP = None
+Item = tuple[bytes, str, int]
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return value
+
+
+def default_output() -> Path:
+    """``runs/<local date and time>.mcap``."""
+    return Path("runs") / f"{datetime.now().strftime('%Y-%m-%dT%H-%M-%S')}.mcap"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """The recorder's options."""
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="the MCAP file (default runs/<date>T<time>.mcap); never overwritten",
+    )
+    parser.add_argument(
+        "--keys",
+        default=None,
+        metavar="KEYEXPR",
+        help="the key expression to record (default '<prefix>/**', every Wingman key)",
+    )
+    parser.add_argument(
+        "--split-size",
+        type=_positive,
+        default=None,
+        metavar="MB",
+        help="start a new numbered file (FILE_000.mcap, ...) before one passes MB megabytes",
+    )
+    parser.add_argument(
+        "--split-duration",
+        type=_positive,
+        default=None,
+        metavar="S",
+        help="start a new numbered file once one spans S seconds",
+    )
+    parser.add_argument(
+        "--flush-interval",
+        type=_positive,
+        default=DEFAULT_FLUSH_INTERVAL_S,
+        metavar="S",
+        help="close the open chunk at least this often, so a crash loses at most S seconds "
+        f"(default {DEFAULT_FLUSH_INTERVAL_S})",
+    )
+    parser.add_argument(
+        "--no-fsync",
+        action="store_true",
+        help="do not fsync after each flush (a crash still loses at most S s; a power cut more)",
+    )
+    parser.add_argument(
+        "--name",
+        default=None,
+        help="this recorder's liveliness name, record/NAME (default: the host name)",
+    )
+    parser.add_argument(
+        "--queue-size",
+        type=int,
+        default=100_000,
+        metavar="N",
+        help="payloads that may wait for the disk before new ones are dropped",
+    )
+    parser.add_argument(
+        "--stats-interval",
+        type=_positive,
+        default=10.0,
+        metavar="S",
+        help="log the counts every S seconds",
+    )
+    add_fleet_argument(parser)
+    add_zenoh_arguments(parser)
+
+
+def token_name(text: str) -> str:
+    """``text`` as one chunk of a key: anything but [A-Za-z0-9_.-] becomes '-'."""
+    return re.sub(r"[^A-Za-z0-9_.-]", "-", text) or "recorder"
+
+
+class _WriterThread(threading.Thread):
+    """Takes payloads off the queue and writes them; flushes on the recorder's timer."""
+
+    def __init__(self, recorder: FlightRecorder, items: queue.Queue[Item | None]) -> None:
+        super().__init__(name="record-writer", daemon=True)
+        self.recorder = recorder
+        self.items = items
+        self.error: BaseException | None = None
+        self.failed = threading.Event()
+
+    def run(self) -> None:
+        try:
+            while True:
+                try:
+                    item = self.items.get(timeout=max(self.recorder.seconds_until_flush(), 0.01))
+                except queue.Empty:
+                    self.recorder.flush_if_due()
+                    continue
+                if item is _STOP:
+                    return
+                payload, key, received_ns = item
+                self.recorder.write(key, payload, received_ns)
+        except BaseException as err:
+            log.exception("the writer failed; stopping")
+            self.error = err
+            self.failed.set()
+
+
+def _log_counts(recorder: FlightRecorder, dropped: int, since: float, written_before: int) -> int:
+    written = recorder.stats.total_written()
+    elapsed = max(time.monotonic() - since, 1e-9)
+    log.info(
+        "%d messages on %d keys (%.0f/s), %d skipped (not JSON), %d dropped (queue full), "
+        "%s ~%.1f MB",
+        written,
+        len(recorder.stats.written),
+        (written - written_before) / elapsed,
+        recorder.stats.total_skipped(),
+        dropped,
+        recorder.current_path,
+        recorder.size_estimate() / 1e6,
+    )
+    return written
+
+
+def run(args: argparse.Namespace) -> int:
+    """Record until SIGINT or SIGTERM; 1 if the file could not be written."""
+    fleet = load_fleet(args.config)
+    fleet_file = fleet_path(args.config)
+    options = zenoh_options(args, fleet.zenoh)
+    keys = Keys(options.prefix)
+    expression = args.keys or keys.all()
+    try:
+        zenoh.KeyExpr(expression)
+    except zenoh.ZError as err:
+        log.error("--keys %r is not a key expression: %s", expression, err)
+        return 2
+    output = args.output or default_output()
+    name = token_name(args.name or socket.gethostname())
+    try:
+        recorder = FlightRecorder(
+            output,
+            keys=keys,
+            fleet_text=fleet_file.read_text(encoding="utf-8"),
+            metadata={"fleet_path": str(fleet_file), "keys": expression, "recorder": name},
+            flush_interval_s=args.flush_interval,
+            split_size_bytes=None if args.split_size is None else int(args.split_size * 1e6),
+            split_duration_s=args.split_duration,
+            fsync=not args.no_fsync,
+        )
+    except FileExistsError:
+        log.error("%s exists; recordings are never overwritten", output)
+        return 1
+    items: queue.Queue[Item | None] = queue.Queue(maxsize=max(args.queue_size, 1))
+    writer = _WriterThread(recorder, items)
+    dropped = 0
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        nonlocal dropped
+        if sample.kind != zenoh.SampleKind.PUT:
+            return
+        try:
+            items.put_nowait((sample.payload.to_bytes(), str(sample.key_expr), time.time_ns()))
+        except queue.Full:
+            dropped += 1
+
+    writer.start()
+    try:
+        with Bus(options) as bus:
+            subscriber = bus.session.declare_subscriber(expression, on_sample)
+            bus.alive("record", name)
+            log.info("recording %s to %s as record/%s", expression, output, name)
+            since, written = time.monotonic(), 0
+            while not stop.is_set() and not writer.failed.is_set():
+                stop.wait(min(0.5, args.stats_interval))
+                if time.monotonic() - since >= args.stats_interval:
+                    written = _log_counts(recorder, dropped, since, written)
+                    since = time.monotonic()
+            subscriber.undeclare()
+    finally:
+        # The session is closed: nothing more is enqueued. Write the rest, then close.
+        while writer.is_alive():
+            try:
+                items.put(_STOP, timeout=0.1)
+                break
+            except queue.Full:
+                continue
+        writer.join()
+        try:
+            recorder.close()
+        except OSError as err:
+            log.error("could not close %s: %s", recorder.current_path, err)
+            writer.error = writer.error or err
+    stats = recorder.stats
+    for key, count in sorted(stats.written.items()):
+        log.info("  %s: %d", key, count)
+    log.info(
+        "recorded %d messages on %d keys into %s; %d skipped (not JSON), %d invalid, "
+        "%d dropped (queue full)",
+        stats.total_written(),
+        len(stats.written),
+        ", ".join(str(p) for p in stats.parts),
+        stats.total_skipped(),
+        sum(stats.invalid.values()),
+        dropped,
+    )
+    return 1 if writer.error is not None else 0
