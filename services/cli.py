@@ -22,6 +22,7 @@ from collections.abc import Sequence
 ROLES: dict[str, tuple[str, str]] = {
     "router": ("services.router.main", "run a Zenoh router (a Python session in router mode)"),
     "record": ("services.record.main", "record every key to an MCAP file"),
+    "replay": ("services.replay.main", "republish a recording on its keys, with its timing"),
 }
 
 

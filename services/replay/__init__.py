@@ -1,0 +1,1 @@
+"""``wingman replay``: a recording back onto its keys, with its original timing."""
