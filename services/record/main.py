@@ -190,8 +190,11 @@ def run(args: argparse.Namespace) -> int:
             split_duration_s=args.split_duration,
             fsync=not args.no_fsync,
         )
-    except FileExistsError:
-        log.error("%s exists; recordings are never overwritten", output)
+    except FileExistsError as err:
+        log.error("%s exists; recordings are never overwritten", err.filename or output)
+        return 1
+    except OSError as err:
+        log.error("cannot create %s: %s", output, err)
         return 1
     items: queue.Queue[Item | None] = queue.Queue(maxsize=max(args.queue_size, 1))
     writer = _WriterThread(recorder, items)

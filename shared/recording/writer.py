@@ -30,6 +30,7 @@ own header, ``wingman`` metadata, schemas, channels, summary and index.
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import logging
 import os
@@ -399,7 +400,10 @@ class FlightRecorder:
 
     def _open_part(self, index: int) -> None:
         path = part_path(self.path, index) if self.splitting else self.path
-        path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except FileExistsError:  # a file where the directory should be
+            raise NotADirectoryError(errno.ENOTDIR, "not a directory", str(path.parent)) from None
         stream = open(path, "xb")  # noqa: SIM115 - owned by the part, closed in _close_part
         try:
             writer = Writer(stream, chunk_size=self._chunk_size, compression=self._compression)

@@ -190,3 +190,26 @@ def test_an_existing_file_is_refused(zenoh_router: str, tmp_path: Path) -> None:
     assert result.returncode == 1
     assert "never overwritten" in result.stderr
     assert out.read_bytes() == b"keep me"
+
+
+def test_an_output_that_cannot_be_created_is_an_error(zenoh_router: str, tmp_path: Path) -> None:
+    blocker = tmp_path / "a-file"
+    blocker.write_text("")
+    result = subprocess.run(
+        recorder(blocker / "run.mcap", zenoh_router),
+        env=env_for_child(),
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=30,
+        check=False,
+    )
+    assert result.returncode == 1
+    assert "cannot create" in result.stderr
+
+
+def test_help_lists_record_and_replay() -> None:
+    out = subprocess.run(
+        wingman_command("--help"), env=env_for_child(), capture_output=True, text=True, check=True
+    ).stdout
+    assert "record" in out and "replay" in out
