@@ -36,6 +36,8 @@ ROLES: dict[str, tuple[str, str]] = {
     "emergency": ("services.client.command", "cut the motors of drones (or --all), via the API"),
     "reset": ("services.client.command", "reset drones' emergency state, through the API"),
     "mocap": ("services.mocap.main", "read motion capture, publish gated body poses"),
+    "record": ("services.record.main", "record every key to an MCAP file"),
+    "replay": ("services.replay.main", "republish a recording on its keys, with its timing"),
 }
 
 
