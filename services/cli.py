@@ -21,6 +21,7 @@ from collections.abc import Sequence
 #: subcommand -> (module, one-line help)
 ROLES: dict[str, tuple[str, str]] = {
     "router": ("services.router.main", "run a Zenoh router (a Python session in router mode)"),
+    "demo": ("services.demo.main", "the simulated fleet, end to end, flying a chain"),
     "up": ("services.launcher.main", "start the whole graph from deploy/compose.yaml"),
     "ps": ("services.ps.main", "list the running graph's services"),
     "down": ("services.down.main", "stop a running graph"),

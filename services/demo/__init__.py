@@ -1,0 +1,1 @@
+"""``wingman demo``: the simulated fleet, end to end."""
