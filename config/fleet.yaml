@@ -9,25 +9,27 @@ zenoh:
   prefix: wingman
 
 drones:
+  # marker_span_m is the length of each drone's formation segment (q1 -> q2):
+  # the demo's square behind d1 has L = Lp = Lq = 1.0 m, its trapezoid Lq = 0.6 m.
   - id: d1
     address: 127.0.1.1
-    marker_span_m: 0.5
+    marker_span_m: 1.0
     segment_axis: "+y"
-    start: {position: [0.0, 2.0, 0.0], yaw_deg: -90}
+    start: {position: [1.0, 1.5, 0.0], yaw_deg: -80}
   - id: d2
     address: 127.0.1.2
-    marker_span_m: 0.5
+    marker_span_m: 1.0
     segment_axis: "+y"
-    start: {position: [0.0, 4.0, 0.0], yaw_deg: -90}
+    start: {position: [-1.0, 3.5, 0.0], yaw_deg: -100}
   - id: d3
     address: 127.0.1.3
-    marker_span_m: 0.5
+    marker_span_m: 0.6
     segment_axis: "+y"
-    start: {position: [0.0, 6.0, 0.0], yaw_deg: -90}
+    start: {position: [1.0, 5.0, 0.0], yaw_deg: -85}
 
 bodies:
   - id: pointer
-    marker_span_m: 0.5
+    marker_span_m: 1.0
     segment_axis: "+x"
     start: {position: [0.0, 0.0, 1.0], yaw_deg: 0}
 
