@@ -33,7 +33,16 @@ from services.sim.dynamics import quaternion_from_euler
 from shared.fleet import BodyConfig, Fleet
 from shared.models import BodyTruth, SimTruth
 
-__all__ = ["Arena", "BodyMotion", "BodySnapshot", "Pose", "ScriptedBody", "still", "yaw_of"]
+__all__ = [
+    "Arena",
+    "BodyMotion",
+    "BodySnapshot",
+    "Pose",
+    "ScriptedBody",
+    "as_pose",
+    "still",
+    "yaw_of",
+]
 
 log = logging.getLogger("wingman.sim.arena")
 
@@ -75,6 +84,26 @@ def yaw_of(q: Quat) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
+def as_pose(pose: object) -> Pose:
+    """``(position, quaternion)`` of any sequences (tuples, numpy arrays) as a :class:`Pose`.
+
+    The quaternion is normalised.
+
+    Raises:
+        ValueError: not 3 + 4 finite numbers, or a zero quaternion.
+    """
+    position = tuple(float(v) for v in pose[0])  # type: ignore[index]
+    quaternion = tuple(float(v) for v in pose[1])  # type: ignore[index]
+    if len(position) != 3 or len(quaternion) != 4:
+        raise ValueError("a pose is (position xyz, quaternion xyzw)")
+    if not all(math.isfinite(v) for v in (*position, *quaternion)):
+        raise ValueError("non-finite pose")
+    norm = math.sqrt(sum(v * v for v in quaternion))
+    if norm < 1e-9:
+        raise ValueError("zero quaternion")
+    return Pose(position, tuple(v / norm for v in quaternion))  # type: ignore[arg-type]
+
+
 def still(pose: Pose) -> BodyMotion:
     """A motion that keeps ``pose`` for ever."""
     return lambda _t: pose
@@ -94,27 +123,17 @@ class ScriptedBody:
         motion: its pose as a function of simulated time.
     """
 
-    def __init__(self, ident: str, motion: BodyMotion) -> None:
+    def __init__(self, ident: str, motion: BodyMotion, start: Pose) -> None:
         self.id = ident
         self.motion = motion
-        self.pose = motion(0.0)
+        self.pose = as_pose(start)
         self.velocity: Vec3 = (0.0, 0.0, 0.0)
         self._failed = False
 
     def step(self, t: float, dt: float) -> None:
         """Move to the motion's pose at ``t`` (s); velocity by finite difference."""
         try:
-            pose = self.motion(t)
-            position = tuple(float(v) for v in pose[0])
-            quaternion = tuple(float(v) for v in pose[1])
-            if len(position) != 3 or len(quaternion) != 4:
-                raise ValueError("a pose is (position xyz, quaternion xyzw)")
-            if not all(math.isfinite(v) for v in (*position, *quaternion)):
-                raise ValueError("non-finite pose")
-            norm = math.sqrt(sum(v * v for v in quaternion))
-            if norm < 1e-9:
-                raise ValueError("zero quaternion")
-            new = Pose(position, tuple(v / norm for v in quaternion))  # type: ignore[arg-type]
+            new = as_pose(self.motion(t))
         except Exception as exc:
             if not self._failed:
                 log.warning("body %s: motion failed (%s); it keeps its last pose", self.id, exc)
@@ -170,7 +189,7 @@ class Arena:
             rng = np.random.default_rng([self.seed, index])
             self.drones[config.id] = SimDrone(config, fleet.sim.for_drone(config.id), rng)
         self.bodies: dict[str, ScriptedBody] = {
-            b.id: ScriptedBody(b.id, still(start_pose(b))) for b in fleet.bodies
+            b.id: ScriptedBody(b.id, still(start_pose(b)), start_pose(b)) for b in fleet.bodies
         }
         self.time_s = 0.0
         self.steps = 0
@@ -214,6 +233,9 @@ class Arena:
 
     def set_motion(self, body: str, motion: BodyMotion) -> None:
         """Make a non-drone body (e.g. ``pointer``) follow ``motion(t) -> Pose``.
+
+        ``motion`` may return any ``(position, quaternion)`` sequences, e.g. a
+        pointer script's ``pose_at`` (``services/sim/pointer.py``).
 
         Raises:
             KeyError: ``body`` is not a non-drone body of the fleet.

@@ -101,7 +101,7 @@ def test_wingman_sim_publishes_truth_and_liveliness(
     truths: list[tuple[float, SimTruth]] = []
     bus.subscribe(bus.keys.sim_truth(), SimTruth, lambda m: truths.append((time.monotonic(), m)))
     log = tmp_path / "sim.log"
-    with running(wingman_command("sim", "--config", str(path)), log=log) as proc:
+    with running(wingman_command("sim", "--config", str(path), "--no-natnet"), log=log) as proc:
         wait_for(lambda: len(truths) > 5, timeout=20, what="sim truth")
         assert bus.alive_now(bus.keys.alive("sim", "main")) == ["wingman/alive/sim/main"]
         n0 = len(truths)
@@ -120,6 +120,23 @@ def test_wingman_sim_exits_when_a_drone_port_is_taken(tmp_path: Path, zenoh_rout
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as squatter:
         squatter.bind((fleet.drones[0].address, 5556))
         log = tmp_path / "sim.log"
-        with running(wingman_command("sim", "--config", str(path)), log=log) as proc:
+        with running(wingman_command("sim", "--config", str(path), "--no-natnet"), log=log) as proc:
             assert proc.wait(20) == 1
         assert "cannot bind" in log.read_text()
+
+
+def test_pointer_scripts_plug_into_the_arena(tmp_path: Path) -> None:
+    from services.sim.pointer import parse_pointer_script
+
+    _, fleet = write_fleet(tmp_path)
+    arena = Arena(fleet)
+    script = parse_pointer_script("circle:radius=0.5,speed=0.25,face=tangent", fleet)
+    arena.set_motion("pointer", script.pose_at)  # numpy arrays in, tuples out
+    for _ in range(400):
+        arena.step()
+    pose = arena.poses()["pointer"]
+    expected_p, expected_q = script.pose_at(arena.time_s)
+    assert pose.position == pytest.approx(tuple(expected_p))
+    assert pose.quaternion == pytest.approx(tuple(expected_q))
+    assert all(isinstance(v, float) for v in (*pose.position, *pose.quaternion))
+    assert math.dist(pose.position, (-1.0, 0.0, 1.0)) == pytest.approx(0.5, abs=1e-6)
