@@ -4,24 +4,36 @@ Each drone answers the real AT / navdata protocol on UDP 5556 / 5554 of its
 own loopback address from the fleet file (``127.0.1.1``, ``127.0.1.2``, ...;
 Linux routes all of 127/8 to ``lo`` without setup), so any AR.Drone client
 (``wingman gateway``, node-ar-drone, pyardrone) can fly it. The arena steps
-every body at ``sim.rate_hz`` and publishes the ground truth of every body on
-``wingman/sim/truth`` at ``sim.truth_rate_hz``. Liveliness: ``sim/main``.
+every body at ``sim.rate_hz`` and:
 
-Other arena services (the NatNet mocap server) read :meth:`Arena.poses`; the
-pointer scripts call :meth:`Arena.set_motion`. See ``services/sim/arena.py``.
+* serves every body over NatNet, as an OptiTrack Motive server, for
+  ``wingman mocap`` (``services/sim/natnet.py``; address and ports from the
+  fleet's ``mocap`` section, ``--no-natnet`` to turn it off);
+* moves the pointer by ``--pointer SCRIPT`` (``services/sim/pointer.py``), and
+  with ``--live`` (or ``--pointer zenoh``) puts a non-drone body where a
+  ``PointerSet`` on ``{prefix}/sim/pointer/set`` says;
+* publishes the ground truth of every body on ``{prefix}/sim/truth`` at
+  ``sim.truth_rate_hz``.
+
+Liveliness: ``sim/main``.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import signal
 import threading
 import time
 
-from services.sim.arena import Arena
+from services.sim.arena import Arena, Pose, still
+from services.sim.dynamics import quaternion_from_euler
+from services.sim.natnet import natnet_options_from_fleet, serve_arena
+from services.sim.pointer import POINTER_HELP, parse_pointer_script, pointer_body
 from shared.bus import Bus, add_zenoh_arguments, zenoh_options
 from shared.fleet import add_fleet_argument, load_fleet
+from shared.models.pointer import PointerSet
 
 log = logging.getLogger("wingman.sim")
 
@@ -39,13 +51,54 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--rate-hz", type=float, default=None, help="physics steps a second (sim.rate_hz)"
     )
+    parser.add_argument("--pointer", default="still", metavar="SCRIPT", help=POINTER_HELP)
+    parser.add_argument(
+        "--live",
+        action="store_true",
+        help="put non-drone bodies where PointerSet messages on {prefix}/sim/pointer/set say",
+    )
+    natnet = parser.add_argument_group("natnet (the arena served as OptiTrack Motive)")
+    natnet.add_argument("--no-natnet", action="store_true", help="do not serve NatNet")
+    natnet.add_argument("--natnet-host", help="address to serve on (default: mocap.host)")
+    natnet.add_argument(
+        "--natnet-command-port",
+        type=int,
+        help="command port (default: mocap.options.port_command, or 1510)",
+    )
+    natnet.add_argument("--natnet-data-port", type=int, help="data port (default 1511)")
     add_zenoh_arguments(parser)
+
+
+class LivePoses:
+    """``PointerSet`` messages applied to the arena's non-drone bodies."""
+
+    def __init__(self, arena: Arena) -> None:
+        self.arena = arena
+        self.ignored = 0
+
+    def __call__(self, message: PointerSet) -> None:
+        if message.body not in self.arena.bodies:
+            self.ignored += 1
+            if self.ignored == 1:
+                log.warning("PointerSet for '%s' ignored: not a scripted body", message.body)
+            return
+        pose = Pose(message.position, quaternion_from_euler(0.0, 0.0, message.yaw))
+        self.arena.set_motion(message.body, still(pose))
 
 
 def run(args: argparse.Namespace) -> int:
     """Run until SIGINT or SIGTERM."""
     fleet = load_fleet(args.config)
     arena = Arena(fleet, drones=args.drone, seed=args.seed, rate_hz=args.rate_hz)
+    pointer = pointer_body(fleet)
+    if pointer is not None:
+        try:
+            script = parse_pointer_script(args.pointer, fleet)
+        except ValueError as err:
+            log.error("%s", err)
+            return 2
+        arena.set_motion(pointer.id, script.pose_at)  # type: ignore[attr-defined]
+    live = args.live or args.pointer.strip() == "zenoh"
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
@@ -55,10 +108,27 @@ def run(args: argparse.Namespace) -> int:
         log.error("cannot bind the simulated drones' UDP ports: %s", err)
         return 1
     try:
-        with Bus(zenoh_options(args, fleet.zenoh)) as bus:
-            bus.alive("sim", "main")
+        with contextlib.ExitStack() as stack:
+            bus = stack.enter_context(Bus(zenoh_options(args, fleet.zenoh)))
+            if live:
+                bus.subscribe(bus.keys.sim_pointer_set(), PointerSet, LivePoses(arena))
+            if not args.no_natnet:
+                options = natnet_options_from_fleet(
+                    fleet,
+                    address=args.natnet_host,
+                    command_port=args.natnet_command_port,
+                    data_port=args.natnet_data_port,
+                )
+                try:
+                    server = serve_arena(fleet, arena.poses, options)
+                except OSError as err:
+                    log.error("cannot serve NatNet on %s: %s", options.address, err)
+                    return 1
+                stack.callback(server.stop)
             truth = bus.publisher(bus.keys.sim_truth())
             arena.start()
+            stack.callback(arena.stop)
+            bus.alive("sim", "main")
             for drone in arena.drones.values():
                 log.info(
                     "%s listening on %s (AT %d, navdata %d)",
@@ -67,21 +137,26 @@ def run(args: argparse.Namespace) -> int:
                     drone.at_port,
                     drone.navdata_port,
                 )
-            period = 1.0 / fleet.sim.truth_rate_hz
-            next_t = time.monotonic()
-            while not stop.is_set():
-                try:
-                    truth.put(arena.truth(time.time_ns()))
-                except Exception:
-                    log.exception("cannot publish the sim truth")
-                next_t += period
-                delay = next_t - time.monotonic()
-                if delay < -1.0:
-                    next_t = time.monotonic()
-                stop.wait(max(0.0, delay))
+            log.info("pointer '%s'%s", args.pointer, " (live)" if live else "")
+            _publish_truth(arena, truth, 1.0 / fleet.sim.truth_rate_hz, stop)
     finally:
         arena.close()
     for drone in arena.drones.values():
         log.info("%s: %s", drone.id, drone.stats)
     log.info("sim stopped after %.1f s simulated, %d overruns", arena.time_s, arena.overruns)
     return 0
+
+
+def _publish_truth(arena: Arena, truth: object, period: float, stop: threading.Event) -> None:
+    """Publish ``arena.truth`` every ``period`` s until ``stop``."""
+    next_t = time.monotonic()
+    while not stop.is_set():
+        try:
+            truth.put(arena.truth(time.time_ns()))  # type: ignore[attr-defined]
+        except Exception:
+            log.exception("cannot publish the sim truth")
+        next_t += period
+        delay = next_t - time.monotonic()
+        if delay < -1.0:
+            next_t = time.monotonic()
+        stop.wait(max(0.0, delay))

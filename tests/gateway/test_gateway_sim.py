@@ -135,7 +135,9 @@ def start_gateway(path: Path, drone: str, log: Path, *extra: str):
 @pytest.fixture
 def one(tmp_path: Path, zenoh_router: str, bus: Bus) -> Iterator[tuple[Fleetside, Path]]:
     path, _ = write_fleet(tmp_path, yaws_deg=[30.0], zenoh_connect=zenoh_router)
-    with running(wingman_command("sim", "--config", str(path)), log=tmp_path / "sim.log") as sim:
+    with running(
+        wingman_command("sim", "--config", str(path), "--no-natnet"), log=tmp_path / "sim.log"
+    ) as sim:
         side = Fleetside(bus, ["d1"])
         try:
             wait_for(lambda: side.truth is not None, timeout=20, what="sim truth")
@@ -242,7 +244,10 @@ def test_three_drones_three_gateways(tmp_path: Path, zenoh_router: str, bus: Bus
     drones = ["d1", "d2", "d3"]
     with contextlib.ExitStack() as stack:
         stack.enter_context(
-            running(wingman_command("sim", "--config", str(path)), log=tmp_path / "sim.log")
+            running(
+                wingman_command("sim", "--config", str(path), "--no-natnet"),
+                log=tmp_path / "sim.log",
+            )
         )
         for d in drones:  # default binds: one may get local port 5556, the others fall back
             stack.enter_context(start_gateway(path, d, tmp_path / f"gw-{d}.log"))

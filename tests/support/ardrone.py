@@ -66,6 +66,7 @@ def write_fleet(
     zenoh_connect: str | None = None,
     sim: dict[str, Any] | None = None,
     control: dict[str, Any] | None = None,
+    extra: dict[str, Any] | None = None,
     name: str = "fleet.yaml",
 ) -> tuple[Path, Fleet]:
     """A fleet file with ``drones`` drones on fresh loopback addresses and a pointer."""
@@ -88,6 +89,7 @@ def write_fleet(
         data["sim"] = sim
     if control is not None:
         data["control"] = control
+    data.update(extra or {})
     path = tmp_path / name
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path, load_fleet(path)
