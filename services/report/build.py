@@ -1,0 +1,116 @@
+"""``build_report``: a recording in, a directory of figures, a page and numbers out.
+
+The directory gets ``trajectory.png``, one ``error-<slave>.png`` per slave,
+``index.html`` and ``summary.json``; existing files of those names are replaced.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from pathlib import Path
+
+from services.report.episode import NS_PER_S, Episode, episode_of
+from services.report.figures import error_figure, trajectory_figure
+from services.report.flight import load_flight
+from services.report.html import write_html
+from services.report.metrics import DEFAULT_STEADY_WINDOW_S, compute_metrics
+from services.report.reference import PaperReference, paper_reference
+from services.report.summary import (
+    HTML_NAME,
+    SUMMARY_NAME,
+    TRAJECTORY_NAME,
+    ReportSummary,
+    SlaveReport,
+    error_figure_name,
+)
+
+log = logging.getLogger(__name__)
+
+
+class EmptyRecordingError(ValueError):
+    """The recording holds no pose, status or assignment: there is nothing to report."""
+
+
+def build_report(
+    paths: str | Path | Sequence[str | Path],
+    out_dir: str | Path,
+    reference: PaperReference | str | None = None,
+    *,
+    hold_s: float | None = None,
+    steady_window_s: float = DEFAULT_STEADY_WINDOW_S,
+) -> ReportSummary:
+    """Write the report of a recording to ``out_dir`` and return its numbers.
+
+    Args:
+        paths: one MCAP file, several (one timeline), or a split recording's base name.
+        out_dir: the report's directory, created if need be.
+        reference: the paper's numbers to set beside the run: ``"fig4"``,
+            ``"fig5"`` or a :class:`PaperReference`.
+        hold_s: hold window of the time to converge, s; None: to the end.
+        steady_window_s: the steady-error window W, s.
+
+    Raises:
+        FileNotFoundError: a recording is missing.
+        mcap.exceptions.McapError: a file is not MCAP.
+        EmptyRecordingError: nothing to report.
+        ValueError: an unknown reference name or a bad window.
+    """
+    ref = paper_reference(reference)
+    if not steady_window_s > 0:
+        raise ValueError(f"the steady window must be positive, got {steady_window_s}")
+    if hold_s is not None and not hold_s >= 0:
+        raise ValueError(f"the hold window must not be negative, got {hold_s}")
+    flight = load_flight(paths)
+    if flight.empty:
+        raise EmptyRecordingError(
+            "no body pose, formation status or formation assignment in "
+            + ", ".join(str(s) for s in flight.sources)
+        )
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = flight.first_ns or 0
+
+    episodes: list[Episode] = [episode_of(flight, drone) for drone in flight.slaves]
+    figures = [trajectory_figure(flight, episodes, out / TRAJECTORY_NAME).name]
+    slaves: list[SlaveReport] = []
+    for episode in episodes:
+        metrics = compute_metrics(
+            episode.series, episode.tolerances, hold_s=hold_s, steady_window_s=steady_window_s
+        )
+        name = error_figure_name(episode.drone)
+        error_figure(episode, metrics, out / name, ref)
+        figures.append(name)
+        slaves.append(
+            SlaveReport(
+                drone=episode.drone,
+                master=episode.master,
+                shape=episode.spec.shape if episode.spec is not None else None,
+                revision=episode.revision,
+                position_tolerance_m=episode.tolerances.position_m,
+                yaw_tolerance_deg=episode.tolerances.yaw_deg,
+                tolerances_from=episode.tolerances_from,
+                start_ns=episode.start_ns,
+                start_s=(episode.start_ns - t0) / NS_PER_S,
+                figure=name,
+                metrics=metrics,
+            )
+        )
+        if not len(episode.series):
+            log.warning("%s: no formation status in its episode", episode.drone)
+
+    summary = ReportSummary(
+        sources=[str(s) for s in flight.sources],
+        t0_ns=flight.first_ns,
+        duration_s=((flight.last_ns or 0) - t0) / NS_PER_S,
+        bodies=list(flight.bodies),
+        slaves=slaves,
+        figures=figures,
+        html=HTML_NAME,
+        reference=ref,
+        hold_s=hold_s,
+        steady_window_s=steady_window_s,
+    )
+    (out / SUMMARY_NAME).write_text(summary.model_dump_json(indent=2) + "\n", encoding="utf-8")
+    write_html(summary, out / HTML_NAME)
+    return summary
