@@ -38,6 +38,7 @@ ROLES: dict[str, tuple[str, str]] = {
     "mocap": ("services.mocap.main", "read motion capture, publish gated body poses"),
     "record": ("services.record.main", "record every key to an MCAP file"),
     "replay": ("services.replay.main", "republish a recording on its keys, with its timing"),
+    "report": ("services.report.main", "plot a recording: trajectories, errors, an HTML page"),
 }
 
 
