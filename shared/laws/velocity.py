@@ -1,0 +1,146 @@
+"""Velocity of a tracked body from its poses: a least-squares slope over a short window.
+
+Mocap poses arrive as ``(stamp_ns, position)``. Differencing two consecutive
+poses amplifies both the position noise and the jitter of the stamps (they are
+receipt times at ingestion, not exposure times). A least-squares line through
+the last ``window_s`` of samples is far less sensitive to either: with N
+samples spread over the window, the slope's error from stamp jitter falls
+roughly as 1/√N while its lag stays half the window for a steadily
+accelerating body.
+
+The estimator is robust to what a mocap stream really does:
+
+* a repeated frame (same ``frame_seq``, or a stamp that does not advance) is
+  ignored;
+* a frame that repeats the previous position exactly (a frozen mocap value) is
+  only taken once the body has really been still for half a window;
+* a gap longer than ``max_gap_s`` or a jump faster than ``max_speed_mps``
+  starts the history afresh, so a teleport never shows up as a huge velocity;
+* non-finite input is ignored.
+
+Pure: no clock, numbers in, numbers out.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from shared.errors import GeometryError
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class VelocityParams:
+    """Tuning of :class:`VelocityEstimator`.
+
+    Attributes:
+        window_s: s, span of the samples the slope is fitted over.
+        min_samples: fewer samples than this give zero velocity.
+        max_gap_s: s, a longer silence restarts the history.
+        max_speed_mps: m/s, a jump implying more than this restarts the history.
+    """
+
+    window_s: float = 0.10
+    min_samples: int = 3
+    max_gap_s: float = 0.5
+    max_speed_mps: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name in ("window_s", "max_gap_s", "max_speed_mps"):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+                raise GeometryError(f"{name} must be positive and finite, got {value!r}")
+        if not (isinstance(self.min_samples, int) and self.min_samples >= 2):
+            raise GeometryError(f"min_samples must be an integer >= 2, got {self.min_samples!r}")
+
+    @property
+    def lag_s(self) -> float:
+        """s, how far the estimate lags the true velocity of an accelerating body."""
+        return self.window_s / 2.0
+
+
+class VelocityEstimator:
+    """World velocity of one body, from its timestamped positions."""
+
+    def __init__(self, params: VelocityParams | None = None) -> None:
+        self.params = params or VelocityParams()
+        self._samples: deque[tuple[int, float, float, float]] = deque()
+        self._last_seq: int | None = None
+        self.ignored = 0
+        """How many samples were ignored (repeats, non-finite, out of order)."""
+        self.restarts = 0
+        """How many times the history was restarted (gaps and jumps)."""
+
+    def reset(self) -> None:
+        """Forget every sample."""
+        self._samples.clear()
+        self._last_seq = None
+
+    def update(self, stamp_ns: int, position: npt.ArrayLike, frame_seq: int | None = None) -> None:
+        """Add one pose.
+
+        Args:
+            stamp_ns: when the pose was taken, ns (only differences matter).
+            position: m, world, shape (3,).
+            frame_seq: the mocap frame number, if known; a repeat is ignored.
+        """
+        try:
+            x, y, z = (float(v) for v in np.asarray(position, dtype=np.float64).reshape(3))
+        except (TypeError, ValueError):
+            self.ignored += 1
+            return
+        if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+            self.ignored += 1
+            return
+        stamp = int(stamp_ns)
+        if frame_seq is not None and self._last_seq is not None and frame_seq <= self._last_seq:
+            self.ignored += 1
+            return
+        if self._samples:
+            t0, x0, y0, z0 = self._samples[-1]
+            dt = (stamp - t0) * 1e-9
+            if dt <= 0.0:
+                self.ignored += 1
+                return
+            if (x, y, z) == (x0, y0, z0) and dt < self.params.window_s / 2.0:
+                # A frozen value: wait until the stillness is real.
+                self.ignored += 1
+                return
+            jump = math.sqrt((x - x0) ** 2 + (y - y0) ** 2 + (z - z0) ** 2)
+            if dt > self.params.max_gap_s or jump > self.params.max_speed_mps * dt:
+                self._samples.clear()
+                self.restarts += 1
+        self._last_seq = frame_seq if frame_seq is not None else self._last_seq
+        self._samples.append((stamp, x, y, z))
+        horizon = stamp - int(self.params.window_s * 1e9)
+        while len(self._samples) > self.params.min_samples and self._samples[0][0] < horizon:
+            self._samples.popleft()
+
+    @property
+    def ready(self) -> bool:
+        """Whether there are enough samples for a velocity."""
+        return len(self._samples) >= self.params.min_samples
+
+    def velocity(self) -> FloatArray:
+        """The least-squares velocity, m/s, world, shape (3,); zeros until ready."""
+        if not self.ready:
+            return np.zeros(3)
+        t_ref = self._samples[-1][0]
+        ts = [(s[0] - t_ref) * 1e-9 for s in self._samples]
+        n = len(ts)
+        t_mean = sum(ts) / n
+        stt = sum((t - t_mean) ** 2 for t in ts)
+        if stt <= 0.0:
+            return np.zeros(3)
+        out = np.empty(3)
+        for axis in range(3):
+            vals = [s[axis + 1] for s in self._samples]
+            mean = sum(vals) / n
+            out[axis] = sum((t - t_mean) * (v - mean) for t, v in zip(ts, vals, strict=True)) / stt
+        return out
