@@ -1,0 +1,1 @@
+"""Benchmarks and offline tuning rigs (``make bench`` runs them)."""
