@@ -1,0 +1,462 @@
+r"""The ``default`` law: a model-based tracker for the AR.Drone under mocap.
+
+The paper's Eq. 8 is a proportional law. On an AR.Drone it is slow (the
+paper's trials took 4-6 s) and cannot follow a moving master without a
+standing error, because three things in the plant defeat it:
+
+1. **dead time** - a command takes effect about 100 ms after it is sent;
+2. **tilt, not velocity** - ``u_x``, ``u_y`` ask for a tilt (0.21 rad per
+   unit, reached with a 0.14 s lag); the tilt accelerates the drone, and air
+   drag (``v / 1.72 s``) is the only thing that slows it;
+3. **drift on small commands** - near the goal the commands are small and
+   the drone's own biases dominate.
+
+This law answers each in turn. Every step it
+
+* **predicts** (a Smith-style predictor) where the slave will be when this
+  step's command takes effect: it replays the commands already in flight
+  through the plant model (tilt lag, drag, vertical and yaw lags) from the
+  measured state, the measured velocity corrected by the estimator's lag;
+* runs a **cascade** on that predicted state, in the world frame:
+  position error -> desired velocity (proportional near the goal, a
+  square-root brake curve farther out so that it arrives at the goal with zero
+  speed at a constant deceleration, capped at ``v_max``), plus the
+  **feed-forward** of the goal's velocity (estimated from the master's poses),
+  plus a small **integral** term (only near the goal, clamped: anti-windup)
+  against small-command drift; desired velocity -> desired acceleration
+  (proportional, plus the drag it must overcome, capped at the drone's
+  maximum tilt);
+* turns the acceleration into a tilt (``atan(a/g)``), rotates it into the body
+  frame at the **predicted** yaw, and leads the tilt lag with a state feedback
+  on the modelled tilt;
+* steers yaw proportionally on the predicted θ, **rate-limited**, plus the
+  master's turn rate as feed-forward; and the altitude through the vertical
+  speed lag, inverted with the measured vertical speed.
+
+Convergence is *latched* (hysteresis): the law reports converged - hover, the
+drone's own brake holds it - once ``|T|`` and ``|θ|`` are within a fraction of
+Δ and δ, the slave is nearly still relative to its goal and the goal itself is
+still; it re-engages only when ``|T|`` or ``|θ|`` exceed a larger fraction of
+Δ, δ, or the goal starts moving. A goal that keeps moving is tracked with
+``move`` commands throughout.
+
+Conventions: world ENU, m, s, rad; body FLU; yaw CCW; ``u`` in [-1, 1]. Pure:
+numpy in, numbers out; the caller passes ``dt``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+import numpy.typing as npt
+
+from shared.errors import GeometryError
+from shared.geometry import FormationError
+from shared.laws.paper import Tolerance
+
+FloatArray = npt.NDArray[np.float64]
+G = 9.81
+_MODEL_STEP_S = 0.01
+
+
+@dataclass(frozen=True)
+class PlantModel:
+    """What the law assumes about the drone (the simulator's identified model).
+
+    Attributes:
+        dead_time_s: s, from sending a command to its effect.
+        tilt_per_unit_rad: rad of tilt asked per unit of ``u_x``/``u_y``.
+        tilt_tau_s: s, lag of the tilt.
+        drag_tau_s: s, horizontal drag time constant (``a = g tan(tilt) - v/τ``).
+        vz_per_unit_mps: m/s of climb asked per unit of ``u_z``.
+        vz_tau_s: s, lag of the vertical speed.
+        yaw_rate_per_unit_rps: rad/s of yaw rate asked per unit of ``u_yaw``.
+        yaw_tau_s: s, lag of the yaw rate.
+        hover_brake_tau_s: s, time constant of the drone's own hover brake.
+    """
+
+    dead_time_s: float = 0.10
+    tilt_per_unit_rad: float = 0.21
+    tilt_tau_s: float = 0.14
+    drag_tau_s: float = 1.72
+    vz_per_unit_mps: float = 0.7
+    vz_tau_s: float = 0.7
+    yaw_rate_per_unit_rps: float = math.radians(100.0)
+    yaw_tau_s: float = 0.05
+    hover_brake_tau_s: float = 0.5
+
+
+@dataclass(frozen=True)
+class DefaultParams:
+    """Gains and limits of :class:`DefaultLaw` (tuned on the simulator's model).
+
+    Attributes:
+        model: the plant the predictor replays.
+        tolerance: Δ and δ, the permissible errors.
+        velocity_lag_s: s, lag of the slave's velocity estimate (half its window).
+        kp: 1/s, desired speed per m of position error near the goal.
+        brake_mps2: m/s², deceleration the square-root approach curve plans for.
+        v_max_mps: m/s, cap on the desired speed relative to the goal.
+        kv: 1/s, desired acceleration per m/s of velocity error.
+        accel_ff: share of the profile's own deceleration fed forward (0 to 1).
+        goal_accel_ff: share of the goal's acceleration fed forward (0 to 1).
+        goal_accel_tau_s: s, low-pass on the goal's acceleration (the
+            difference of successive goal velocities).
+        tilt_lead: how much harder than the tilt error the tilt reference is
+            pushed (1 = no lead), to hide the tilt lag.
+        ki: 1/s, integral gain (desired speed per m·s of error).
+        integral_zone_m: m, the integral only runs closer than this.
+        integral_limit_mps: m/s, cap on the integral's contribution.
+        kz: 1/s, desired climb per m of height error.
+        kvz: 1/s, bandwidth of the vertical speed loop.
+        vz_max_mps: m/s, cap on the desired climb rate relative to the goal.
+        k_yaw: 1/s, desired yaw rate per rad of θ.
+        yaw_rate_max_rps: rad/s, cap on the commanded yaw rate.
+        hover_enter: converge once |T| ≤ hover_enter·Δ and |θ| ≤ hover_enter·δ.
+        hover_exit: re-engage once |T| > hover_exit·Δ or |θ| > hover_exit·δ.
+        settle_speed_mps: m/s, converge only if slower than this relative to the goal.
+        goal_still_mps: m/s, converge only if the goal is slower than this;
+            re-engage once it is faster than twice this.
+        goal_still_mps2: m/s², converge only if the goal accelerates less than
+            this (a goal turning round is slow, not still).
+    """
+
+    model: PlantModel = field(default_factory=PlantModel)
+    tolerance: Tolerance = field(default_factory=Tolerance)
+    velocity_lag_s: float = 0.05
+    kp: float = 2.2
+    brake_mps2: float = 1.9
+    v_max_mps: float = 1.5
+    kv: float = 4.4
+    accel_ff: float = 0.5
+    goal_accel_ff: float = 0.5
+    goal_accel_tau_s: float = 0.15
+    tilt_lead: float = 1.5
+    ki: float = 0.6
+    integral_zone_m: float = 0.3
+    integral_limit_mps: float = 0.1
+    kz: float = 1.7
+    kvz: float = 3.7
+    vz_max_mps: float = 0.6
+    k_yaw: float = 2.0
+    yaw_rate_max_rps: float = math.radians(90.0)
+    hover_enter: float = 0.5
+    hover_exit: float = 0.85
+    settle_speed_mps: float = 0.1
+    goal_still_mps: float = 0.06
+    goal_still_mps2: float = 0.1
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, PlantModel | Tolerance):
+                continue
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise GeometryError(f"{f.name} must be a number, got {value!r}")
+            if not math.isfinite(value) or value < 0:
+                raise GeometryError(f"{f.name} must be finite and not negative, got {value!r}")
+        if not 0 < self.hover_enter <= self.hover_exit:
+            raise GeometryError(
+                f"need 0 < hover_enter <= hover_exit, got {self.hover_enter}, {self.hover_exit}"
+            )
+
+
+@dataclass
+class _Flight:
+    """A command on its way to the drone: when it takes effect, and what it asks."""
+
+    apply_at_s: float
+    hover: bool
+    u: tuple[float, float, float, float]
+
+
+@dataclass
+class _Sim:
+    """The model's state during a replay (world ENU, tilt in body FLU)."""
+
+    vx: float
+    vy: float
+    vz: float
+    pitch: float
+    roll: float
+    yaw: float
+    rate: float
+    dx: float = 0.0
+    dy: float = 0.0
+    dz: float = 0.0
+
+
+def _clip(x: float, lim: float = 1.0) -> float:
+    return min(lim, max(-lim, x))
+
+
+def _finite3(v: npt.ArrayLike, name: str) -> FloatArray:
+    arr = np.asarray(v, dtype=np.float64)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise GeometryError(f"{name} must be 3 finite numbers, got {np.asarray(v).tolist()}")
+    return arr
+
+
+class DefaultLaw:
+    """The ``default`` law, with its state (commands in flight, tilt, integral, latch).
+
+    One instance per slave and assignment; :meth:`reset` forgets everything.
+    """
+
+    def __init__(self, params: DefaultParams | None = None) -> None:
+        self.params = params or DefaultParams()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the commands in flight, the modelled tilt, the integral and the latch."""
+        self._t = 0.0
+        self._flights: deque[_Flight] = deque()
+        self._in_force = _Flight(0.0, True, (0.0, 0.0, 0.0, 0.0))
+        self._pitch = 0.0
+        self._roll = 0.0
+        self._rate = 0.0
+        self._integral = np.zeros(3)
+        self._goal_v: FloatArray | None = None
+        self._goal_a = np.zeros(3)
+        self.converged = False
+
+    # ------------------------------------------------------------------ model
+
+    def _tilt_refs(self, cmd: _Flight, s: _Sim) -> tuple[float, float, float, float]:
+        """pitch, roll, climb-rate and yaw-rate references the drone follows under ``cmd``."""
+        m = self.params.model
+        if not cmd.hover:
+            u = cmd.u
+            return (
+                u[0] * m.tilt_per_unit_rad,
+                u[1] * m.tilt_per_unit_rad,
+                u[2] * m.vz_per_unit_mps,
+                u[3] * m.yaw_rate_per_unit_rps,
+            )
+        # The drone's own brake: the velocity decays with hover_brake_tau_s.
+        k = 1.0 / m.drag_tau_s - 1.0 / m.hover_brake_tau_s
+        ax, ay = k * s.vx, k * s.vy
+        c, sn = math.cos(s.yaw), math.sin(s.yaw)
+        lim = m.tilt_per_unit_rad
+        pitch = _clip(math.atan((c * ax + sn * ay) / G), lim)
+        roll = _clip(math.atan((-sn * ax + c * ay) / G), lim)
+        return pitch, roll, 0.0, 0.0
+
+    def _advance(self, s: _Sim, cmd: _Flight, h: float, move: bool) -> None:
+        """Integrate the model over ``h`` s under ``cmd``; ``move`` also integrates motion."""
+        m = self.params.model
+        pitch_ref, roll_ref, vz_ref, rate_ref = self._tilt_refs(cmd, s)
+        k_tilt = 1.0 - math.exp(-h / m.tilt_tau_s)
+        s.pitch += (pitch_ref - s.pitch) * k_tilt
+        s.roll += (roll_ref - s.roll) * k_tilt
+        s.rate += (rate_ref - s.rate) * (1.0 - math.exp(-h / m.yaw_tau_s))
+        if not move:
+            return
+        s.vz += (vz_ref - s.vz) * (1.0 - math.exp(-h / m.vz_tau_s))
+        c, sn = math.cos(s.yaw), math.sin(s.yaw)
+        abx, aby = G * math.tan(s.pitch), G * math.tan(s.roll)
+        s.vx += (c * abx - sn * aby - s.vx / m.drag_tau_s) * h
+        s.vy += (sn * abx + c * aby - s.vy / m.drag_tau_s) * h
+        s.dx += s.vx * h
+        s.dy += s.vy * h
+        s.dz += s.vz * h
+        s.yaw += s.rate * h
+
+    def _replay(self, s: _Sim, t0: float, t1: float, move: bool, consume: bool) -> _Flight:
+        """Run the model from ``t0`` to ``t1`` through the commands in flight."""
+        cmd = self._in_force
+        flights = list(self._flights)
+        i = 0
+        t = t0
+        while t < t1 - 1e-12:
+            while i < len(flights) and flights[i].apply_at_s <= t + 1e-12:
+                cmd = flights[i]
+                i += 1
+            nxt = flights[i].apply_at_s if i < len(flights) else math.inf
+            h = min(_MODEL_STEP_S, t1 - t, max(nxt - t, 1e-6))
+            self._advance(s, cmd, h, move)
+            t += h
+        while i < len(flights) and flights[i].apply_at_s <= t1 + 1e-12:
+            cmd = flights[i]
+            i += 1
+        if consume:
+            for _ in range(i):
+                self._flights.popleft()
+            self._in_force = cmd
+        return cmd
+
+    # ------------------------------------------------------------------ step
+
+    def step(
+        self,
+        error: FormationError,
+        slave_velocity_world: npt.ArrayLike,
+        goal_velocity_world: npt.ArrayLike,
+        dt: float,
+        goal_yaw_rate: float = 0.0,
+    ) -> tuple[FloatArray, bool]:
+        """One control step.
+
+        Args:
+            error: the slave's formation error now (T world m, θ rad, ψ rad).
+            slave_velocity_world: the slave's velocity, m/s, world, from its poses.
+            goal_velocity_world: the velocity of the slave's goal midpoint, m/s,
+                world, from the master's poses (the master's velocity when it
+                translates without turning).
+            dt: s since the previous step (0 on the first).
+            goal_yaw_rate: rad/s, CCW, the master's turn rate, from its poses.
+
+        Returns:
+            ``(u, converged)``: the command ``[vx, vy, vz, vyaw]`` (body FLU, each
+            in [-1, 1], read-only) and whether the slave is converged, in which
+            case ``u`` is zero and the caller should hover.
+
+        Raises:
+            GeometryError: non-finite input.
+        """
+        p = self.params
+        m = p.model
+        t_err = _finite3(error.translation, "translation T")
+        v_meas = _finite3(slave_velocity_world, "slave velocity")
+        v_goal = _finite3(goal_velocity_world, "goal velocity")
+        theta = float(error.theta)
+        psi = float(error.slave_yaw)
+        dt = float(dt)
+        w_goal = float(goal_yaw_rate)
+        if not all(math.isfinite(x) for x in (theta, psi, dt, w_goal)):
+            raise GeometryError(f"θ, ψ, dt and goal yaw rate must be finite: {theta, psi, dt}")
+        dt = min(max(dt, 0.0), 0.5)
+
+        # 0. The goal's acceleration: filtered difference of its velocity.
+        if self._goal_v is not None and dt > 0:
+            raw = (v_goal - self._goal_v) / dt
+            k = 1.0 - math.exp(-dt / p.goal_accel_tau_s) if p.goal_accel_tau_s > 0 else 1.0
+            self._goal_a = self._goal_a + (raw - self._goal_a) * k
+        self._goal_v = v_goal.copy()
+        a_goal = p.goal_accel_ff * self._goal_a
+
+        # 1. Bring the modelled tilt and yaw rate up to now.
+        state = _Sim(
+            float(v_meas[0]), float(v_meas[1]), 0.0, self._pitch, self._roll, psi, self._rate
+        )
+        self._replay(state, self._t, self._t + dt, move=False, consume=True)
+        self._t += dt
+        self._pitch, self._roll, self._rate = state.pitch, state.roll, state.rate
+
+        # 2. Correct the velocity estimate for its lag with the modelled acceleration.
+        c, sn = math.cos(psi), math.sin(psi)
+        abx, aby = G * math.tan(self._pitch), G * math.tan(self._roll)
+        ax = c * abx - sn * aby - v_meas[0] / m.drag_tau_s
+        ay = sn * abx + c * aby - v_meas[1] / m.drag_tau_s
+        lag = p.velocity_lag_s
+        pred = _Sim(
+            v_meas[0] + ax * lag,
+            v_meas[1] + ay * lag,
+            float(v_meas[2]),
+            self._pitch,
+            self._roll,
+            psi,
+            self._rate,
+        )
+
+        # 3. Predict to the moment this step's command takes effect.
+        horizon = m.dead_time_s
+        self._replay(pred, self._t, self._t + horizon, move=True, consume=False)
+        e = (
+            t_err
+            + v_goal * horizon
+            + 0.5 * a_goal * horizon**2
+            - np.array([pred.dx, pred.dy, pred.dz])
+        )
+        v_goal = v_goal + a_goal * horizon
+        theta_p = math.remainder(theta - (pred.yaw - psi) + w_goal * horizon, 2.0 * math.pi)
+        v_rel = np.array([pred.vx, pred.vy, pred.vz]) - v_goal
+
+        # 4. Converged? (hysteresis; never while the goal moves)
+        tol = p.tolerance
+        dist = float(error.distance_m)
+        goal_speed = float(np.linalg.norm(v_goal))
+        if self.converged:
+            if (
+                dist > p.hover_exit * tol.position_m
+                or abs(theta) > p.hover_exit * tol.yaw_rad
+                or goal_speed > 2.0 * p.goal_still_mps
+            ):
+                self.converged = False
+        elif (
+            max(dist, float(np.linalg.norm(e))) <= p.hover_enter * tol.position_m
+            and max(abs(theta), abs(theta_p)) <= p.hover_enter * tol.yaw_rad
+            and float(np.linalg.norm(v_rel)) <= p.settle_speed_mps
+            and goal_speed <= p.goal_still_mps
+            and float(np.linalg.norm(self._goal_a)) <= p.goal_still_mps2
+        ):
+            self.converged = True
+        if self.converged:
+            self._send(True, (0.0, 0.0, 0.0, 0.0), horizon)
+            u = np.zeros(4)
+            u.setflags(write=False)
+            return u, True
+
+        # 5. Horizontal cascade on the predicted state.
+        e_h = e[:2]
+        d = float(np.linalg.norm(e_h))
+        if d < p.integral_zone_m:
+            self._integral += e * dt
+            cap = p.integral_limit_mps / p.ki if p.ki > 0 else 0.0
+            norm = float(np.linalg.norm(self._integral))
+            if norm > cap > 0:
+                self._integral *= cap / norm
+        else:
+            self._integral[:] = 0.0
+        linear, curve = p.kp * d, math.sqrt(2.0 * p.brake_mps2 * d)
+        speed = min(linear, curve, p.v_max_mps)
+        # d(speed)/d(distance) along the profile, for the acceleration feed-forward.
+        if speed >= p.v_max_mps:
+            slope = 0.0
+        elif linear <= curve:
+            slope = p.kp
+        else:
+            slope = p.brake_mps2 / curve
+        direction = e_h / d if d > 1e-9 else np.zeros(2)
+        v_des = v_goal[:2] + direction * speed + p.ki * self._integral[:2]
+        v_p = np.array([pred.vx, pred.vy])
+        closing = float(np.dot(v_p - v_goal[:2], direction))
+        a_des = (
+            a_goal[:2]
+            + p.kv * (v_des - v_p)
+            - p.accel_ff * slope * closing * direction
+            + v_p / m.drag_tau_s
+        )
+        a_max = G * math.tan(m.tilt_per_unit_rad)
+        a_norm = float(np.linalg.norm(a_des))
+        if a_norm > a_max:
+            a_des *= a_max / a_norm
+        cy, sy = math.cos(pred.yaw), math.sin(pred.yaw)
+        a_bx = cy * a_des[0] + sy * a_des[1]
+        a_by = -sy * a_des[0] + cy * a_des[1]
+        pitch_des, roll_des = math.atan(a_bx / G), math.atan(a_by / G)
+        pitch_ref = pred.pitch + p.tilt_lead * (pitch_des - pred.pitch)
+        roll_ref = pred.roll + p.tilt_lead * (roll_des - pred.roll)
+        ux = _clip(pitch_ref / m.tilt_per_unit_rad)
+        uy = _clip(roll_ref / m.tilt_per_unit_rad)
+
+        # 6. Vertical: invert the climb-rate lag with the predicted vertical speed.
+        vz_des = v_goal[2] + _clip(p.kz * float(e[2]), p.vz_max_mps) + p.ki * self._integral[2]
+        vz_ref = pred.vz + m.vz_tau_s * p.kvz * (vz_des - pred.vz)
+        uz = _clip(vz_ref / m.vz_per_unit_mps)
+
+        # 7. Yaw: proportional on the predicted θ, rate-limited, with the turn feed-forward.
+        rate_des = _clip(p.k_yaw * theta_p, p.yaw_rate_max_rps) + w_goal
+        uyaw = _clip(rate_des / m.yaw_rate_per_unit_rps)
+
+        cmd = (ux, uy, uz, uyaw)
+        self._send(False, cmd, horizon)
+        u = np.array(cmd)
+        u.setflags(write=False)
+        return u, False
+
+    def _send(self, hover: bool, u: tuple[float, float, float, float], horizon: float) -> None:
+        self._flights.append(_Flight(self._t + horizon, hover, u))
