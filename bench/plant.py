@@ -13,8 +13,10 @@ repeatable:
 * vertical speed follows ``0.7 m/s · u_z`` with a lag of 0.7 s;
 * yaw rate follows ``100 °/s · u_yaw`` with a lag of 0.05 s;
 * in hover the drone's own loop brakes the horizontal velocity onto a small
-  drift (at most 0.03 m/s, drawn afresh at each hover entry from the seeded
-  generator), holds its altitude and stops turning.
+  drift bias with a time constant of 0.5 s (each axis uniform in ±0.03 m/s,
+  redrawn every 5 s from the seeded generator), holds its altitude and stops
+  turning;
+* white noise of 0.01 m/s per √s is added to the horizontal velocity.
 
 Body frame FLU: a positive ``u_x`` tilts the nose down and accelerates forward,
 a positive ``u_y`` accelerates to the left, a positive ``u_yaw`` turns CCW.
@@ -47,8 +49,15 @@ class PlantParams:
     yaw_rate_per_unit_rps: float = math.radians(100.0)
     yaw_tau_s: float = 0.05
     hover_drift_mps: float = 0.03
-    hover_gain_rad_per_mps: float = 0.4
-    """Tilt the hover loop asks for per m/s of velocity error (its brake)."""
+    """Each horizontal axis of the hover drift is uniform in ± this, m/s."""
+    drift_period_s: float = 5.0
+    hover_brake_tau_s: float = 0.5
+    velocity_noise_mps: float = 0.01
+    """White noise on the horizontal velocity, m/s per √s."""
+    gravity_mps2: float = G
+    move_bias_mps2: tuple[float, float] = (0.0, 0.0)
+    """Not in the identified model (zero by default): a constant world-frame
+    acceleration in move mode, to test a law against small-command drift."""
     substep_s: float = 0.002
 
 
@@ -91,6 +100,7 @@ class Plant:
         self._mode = "hover"
         self._u = (0.0, 0.0, 0.0, 0.0)
         self._drift = self._draw_drift()
+        self._next_drift_s = self.params.drift_period_s
         self.commands_applied = 0
 
     @property
@@ -110,19 +120,19 @@ class Plant:
         end = self.time_s + dt
         while self.time_s < end - 1e-12:
             h = min(self.params.substep_s, end - self.time_s)
+            if self.time_s + 1e-12 >= self._next_drift_s:
+                self._drift = self._draw_drift()
+                self._next_drift_s += self.params.drift_period_s
             while self._pending and self._pending[0][0] <= self.time_s + 1e-12:
                 _, mode, u = self._pending.popleft()
-                if mode == "hover" and self._mode != "hover":
-                    self._drift = self._draw_drift()
                 self._mode, self._u = mode, u
                 self.commands_applied += 1
             self._integrate(h)
             self.time_s += h
 
     def _draw_drift(self) -> tuple[float, float]:
-        r = self.params.hover_drift_mps * math.sqrt(self._rng.random())
-        a = self._rng.uniform(-math.pi, math.pi)
-        return (r * math.cos(a), r * math.sin(a))
+        b = self.params.hover_drift_mps
+        return (self._rng.uniform(-b, b), self._rng.uniform(-b, b))
 
     def _integrate(self, h: float) -> None:
         p, s = self.params, self.state
@@ -134,12 +144,13 @@ class Plant:
             vz_ref = self._u[2] * p.vz_per_unit_mps
             rate_ref = self._u[3] * p.yaw_rate_per_unit_rps
         else:
-            # The onboard hover loop: brake the body velocity onto the drift.
-            ex, ey = self._drift[0] - vx, self._drift[1] - vy
-            bx, by = c * ex + sn * ey, -sn * ex + c * ey
+            # The onboard hover loop: brake the velocity onto the drift bias.
+            ax = (self._drift[0] - vx) / p.hover_brake_tau_s + vx / p.drag_tau_s
+            ay = (self._drift[1] - vy) / p.hover_brake_tau_s + vy / p.drag_tau_s
+            bx, by = c * ax + sn * ay, -sn * ax + c * ay
             lim = p.tilt_per_unit_rad
-            pitch_ref = min(lim, max(-lim, p.hover_gain_rad_per_mps * bx))
-            roll_ref = min(lim, max(-lim, p.hover_gain_rad_per_mps * by))
+            pitch_ref = min(lim, max(-lim, math.atan(bx / p.gravity_mps2)))
+            roll_ref = min(lim, max(-lim, math.atan(by / p.gravity_mps2)))
             vz_ref = 0.0
             rate_ref = 0.0
         # Exact discretisation of each first-order lag over the substep.
@@ -148,12 +159,19 @@ class Plant:
         s.roll_tilt += (roll_ref - s.roll_tilt) * k_tilt
         vz += (vz_ref - vz) * (1.0 - math.exp(-h / p.vz_tau_s))
         s.yaw_rate += (rate_ref - s.yaw_rate) * (1.0 - math.exp(-h / p.yaw_tau_s))
-        ab_x = G * math.tan(s.pitch_tilt)
-        ab_y = G * math.tan(s.roll_tilt)
+        ab_x = p.gravity_mps2 * math.tan(s.pitch_tilt)
+        ab_y = p.gravity_mps2 * math.tan(s.roll_tilt)
         ax = c * ab_x - sn * ab_y - vx / p.drag_tau_s
         ay = sn * ab_x + c * ab_y - vy / p.drag_tau_s
+        if self._mode == "move":
+            ax += p.move_bias_mps2[0]
+            ay += p.move_bias_mps2[1]
         vx += ax * h
         vy += ay * h
+        if p.velocity_noise_mps > 0:
+            scale = p.velocity_noise_mps * math.sqrt(h)
+            vx += scale * self._rng.gauss(0.0, 1.0)
+            vy += scale * self._rng.gauss(0.0, 1.0)
         s.position[0] += vx * h
         s.position[1] += vy * h
         s.position[2] += vz * h

@@ -8,8 +8,8 @@ import pytest
 
 from bench.plant import G, Plant, PlantParams
 
-STILL = PlantParams(hover_drift_mps=0.0)
-"""No hover drift, so that the start is exactly at rest."""
+STILL = PlantParams(hover_drift_mps=0.0, velocity_noise_mps=0.0)
+"""No hover drift and no noise, so that the start is exactly at rest."""
 
 
 def test_dead_time_then_tilt_lag() -> None:
@@ -50,15 +50,27 @@ def test_climb_and_yaw_rate() -> None:
 
 
 def test_hover_brakes_to_a_small_drift() -> None:
+    quiet = PlantParams(velocity_noise_mps=0.0)
     for seed in range(10):
-        p = Plant((0.0, 0.0, 1.0), seed=seed)
+        p = Plant((0.0, 0.0, 1.0), params=quiet, seed=seed)
         p.send("move", (1.0, -1.0, 0.5, 1.0))
         p.step(2.0)
         p.send("hover")
-        p.step(3.0)
+        p.step(2.8)  # before the drift is redrawn at 5 s
         vx, vy, vz = p.state.velocity
-        assert math.hypot(vx, vy) <= 0.03 + 1e-6
+        assert abs(vx) <= 0.03 + 1e-3 and abs(vy) <= 0.03 + 1e-3
         assert abs(vz) < 0.02 and abs(p.state.yaw_rate) < 1e-6
+
+
+def test_hover_brake_time_constant() -> None:
+    p = Plant((0.0, 0.0, 1.0), params=STILL)
+    p.send("move", (1.0, 0.0, 0.0, 0.0))
+    p.step(1.0)
+    p.send("hover")
+    p.step(0.1 + 0.2)  # dead time, then the tilt swings over
+    v0 = p.state.velocity[0]
+    p.step(0.5)
+    assert p.state.velocity[0] == pytest.approx(v0 * math.exp(-1), rel=0.15)
 
 
 def test_seeded_and_repeatable() -> None:

@@ -1,0 +1,1 @@
+"""The formation controller: one process per drone, following its master's pose."""

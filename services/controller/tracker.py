@@ -1,0 +1,180 @@
+"""One slave's formation tracking, pure: poses in, a command out.
+
+A :class:`FormationTracker` holds what one assignment needs between frames:
+the velocity estimators (the slave's own midpoint, its goal's midpoint and the
+master's heading rate, all from poses) and the control law. The service loop
+feeds it every pose and asks it for a command at most ``control_rate_hz``
+times a second; the offline bench drives it the same way. No Zenoh, no clock:
+every time comes from the poses' ``stamp_ns``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from shared.fleet import ControlConfig
+from shared.geometry import (
+    FormationError,
+    FormationShape,
+    SegmentAxis,
+    formation_error,
+    goal_segment,
+    wrap_angle,
+)
+from shared.laws.default import DefaultLaw, DefaultParams
+from shared.laws.latched import LatchedPaperLaw
+from shared.laws.paper import PaperGains, Tolerance
+from shared.laws.protocol import ControlLaw
+from shared.laws.velocity import VelocityEstimator
+from shared.models import BodyPose, FormationSpec
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Longest step handed to a law, s: after a longer pause the law starts afresh.
+MAX_STEP_S = 0.5
+
+
+def shape_of(spec: FormationSpec) -> FormationShape:
+    """The geometry of a spec."""
+    return FormationShape(
+        distance_m=spec.length_m,
+        master_span_m=spec.master_span_m,
+        slave_span_m=spec.slave_length_m,
+        side=spec.side,
+        altitude_offset_m=spec.altitude_offset_m,
+    )
+
+
+def tolerance_of(spec: FormationSpec) -> Tolerance:
+    """Δ and δ of a spec."""
+    return Tolerance(position_m=spec.position_tolerance_m, yaw_rad=spec.yaw_tolerance_rad)
+
+
+def make_law(spec: FormationSpec, control: ControlConfig) -> ControlLaw:
+    """A fresh law instance for ``spec``: 'paper' (Eq. 8, latched) or 'default'."""
+    tol = tolerance_of(spec)
+    if spec.law == "paper":
+        g = control.paper_gains
+        return LatchedPaperLaw(PaperGains(kx=g.kx, ky=g.ky, kz=g.kz, kyaw=g.kyaw), tol)
+    return DefaultLaw(DefaultParams(tolerance=tol))
+
+
+def _midpoint(segment: object) -> FloatArray:
+    arr = np.asarray(segment, dtype=np.float64)
+    return (arr[0] + arr[1]) / 2.0
+
+
+class _AngleRate:
+    """Rate of an angle from timestamped samples (unwrapped, least squares)."""
+
+    def __init__(self) -> None:
+        self._est = VelocityEstimator()
+        self._last: float | None = None
+        self._unwrapped = 0.0
+
+    def update(self, stamp_ns: int, angle: float, frame_seq: int | None) -> None:
+        if self._last is None:
+            self._unwrapped = angle
+        else:
+            self._unwrapped += wrap_angle(angle - self._last)
+        self._last = angle
+        self._est.update(stamp_ns, (self._unwrapped, 0.0, 0.0), frame_seq)
+
+    def rate(self) -> float:
+        return float(self._est.velocity()[0])
+
+
+@dataclass(frozen=True)
+class TrackResult:
+    """One step's outcome.
+
+    Attributes:
+        u: ``[vx, vy, vz, vyaw]``, body FLU, each in [-1, 1]; zero when converged.
+        converged: the law says hover: the slave holds its place in the formation.
+        within_tolerance: ``|T| ≤ Δ`` and ``|θ| ≤ δ`` right now.
+        error: the formation error it was computed from.
+        slave_velocity: m/s, world, the slave's estimated velocity.
+    """
+
+    u: FloatArray
+    converged: bool
+    within_tolerance: bool
+    error: FormationError
+    slave_velocity: FloatArray
+
+
+class FormationTracker:
+    """Estimators and law of one slave under one assignment.
+
+    Args:
+        spec: the formation.
+        control: the fleet's control defaults (paper gains).
+        segment_axis: the slave's body axis along q1 -> q2.
+        law: a law instance to use instead of the spec's (for tuning).
+    """
+
+    def __init__(
+        self,
+        spec: FormationSpec,
+        control: ControlConfig,
+        segment_axis: SegmentAxis = "+y",
+        law: ControlLaw | None = None,
+    ) -> None:
+        self.spec = spec
+        self.shape = shape_of(spec)
+        self.tolerance = tolerance_of(spec)
+        self.segment_axis = segment_axis
+        self.law = law if law is not None else make_law(spec, control)
+        self._own = VelocityEstimator()
+        self._goal = VelocityEstimator()
+        self._heading = _AngleRate()
+        self._last_step_ns: int | None = None
+
+    def observe_own(self, pose: BodyPose) -> None:
+        """Feed a tracked pose of the slave itself."""
+        self._own.update(pose.stamp_ns, _midpoint(pose.segment), pose.frame_seq)
+
+    def observe_master(self, pose: BodyPose) -> None:
+        """Feed a tracked pose of the master (raises GeometryError if degenerate)."""
+        goal = goal_segment(pose.segment, self.shape)
+        self._goal.update(pose.stamp_ns, _midpoint(goal), pose.frame_seq)
+        seg = np.asarray(pose.segment, dtype=np.float64)
+        heading = math.atan2(seg[1, 1] - seg[0, 1], seg[1, 0] - seg[0, 0])
+        self._heading.update(pose.stamp_ns, heading, pose.frame_seq)
+
+    def step(self, own: BodyPose, master: BodyPose) -> TrackResult:
+        """The command for the latest poses (raises GeometryError if degenerate)."""
+        error = formation_error(master.segment, own.segment, self.shape, self.segment_axis)
+        stamp = max(own.stamp_ns, master.stamp_ns)
+        if self._last_step_ns is None:
+            dt = 0.0
+        else:
+            dt = (stamp - self._last_step_ns) * 1e-9
+            if dt > MAX_STEP_S:
+                self.law.reset()
+                dt = 0.0
+        self._last_step_ns = stamp
+        v_own = self._own.velocity()
+        u, converged = self.law.step(
+            error, v_own, self._goal.velocity(), max(dt, 0.0), self._heading.rate()
+        )
+        within = (
+            error.distance_m <= self.tolerance.position_m
+            and abs(error.theta) <= self.tolerance.yaw_rad
+        )
+        return TrackResult(
+            u=u,
+            converged=converged,
+            within_tolerance=within,
+            error=error,
+            slave_velocity=v_own,
+        )
+
+    def note_hover(self) -> None:
+        """The slave was made to hover for another reason (failsafe): the law starts afresh."""
+        self.law.reset()
+        self._last_step_ns = None
