@@ -1,0 +1,138 @@
+"""Guards on a command, pure: separation from other bodies and the geofence.
+
+Both look at where the command would take the slave, not only where it is:
+
+* **separation** - a tracked body nearer than ``min_separation_m`` is a
+  conflict when the slave is moving toward it or the command would move it
+  toward it; the command is then cut to hover (the drone's own brake), with a
+  reason. Moving away is allowed, so a conflict always resolves.
+* **geofence** - the point where the slave would stop if it hovered one
+  control period from now (dead time plus the hover brake's stopping
+  distance, with the command's acceleration over that period) must lie inside
+  the box (less a small margin) on every axis on which it is heading outward; else the command is
+  cut to hover, which stops it at the boundary. Heading back inward is allowed.
+
+World frame ENU, m, m/s; body FLU; ``u`` normalised as the law emits it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+G = 9.81
+
+
+@dataclass(frozen=True)
+class GuardModel:
+    """What the guards assume about the drone's motion.
+
+    Attributes:
+        tilt_per_unit_rad: rad of tilt per unit of ``u_x``, ``u_y``.
+        vz_per_unit_mps: m/s of climb per unit of ``u_z``.
+        reaction_s: s, dead time plus one control period: how long the
+            command acts before a hover could take over.
+        brake_mps2: m/s², the deceleration of the drone's hover brake.
+        fence_margin_m: m, the fence is kept this far inside the box, for the
+            hover's own drift and the model's error.
+    """
+
+    tilt_per_unit_rad: float = 0.21
+    vz_per_unit_mps: float = 0.7
+    reaction_s: float = 0.15
+    brake_mps2: float = 1.5
+    fence_margin_m: float = 0.05
+
+
+def command_world(u: npt.ArrayLike, yaw: float, model: GuardModel) -> tuple[FloatArray, float]:
+    """The command's horizontal acceleration (m/s², world) and climb rate (m/s)."""
+    ux, uy, uz, _ = (float(x) for x in np.asarray(u, dtype=np.float64))
+    abx = G * math.tan(ux * model.tilt_per_unit_rad)
+    aby = G * math.tan(uy * model.tilt_per_unit_rad)
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([c * abx - s * aby, s * abx + c * aby]), uz * model.vz_per_unit_mps
+
+
+def separation_conflict(
+    position: npt.ArrayLike,
+    velocity: npt.ArrayLike,
+    u: npt.ArrayLike,
+    yaw: float,
+    others: Iterable[tuple[str, npt.ArrayLike]],
+    min_separation_m: float,
+    model: GuardModel | None = None,
+) -> str:
+    """Why the command must be cut to hover for separation, or ``""``.
+
+    Args:
+        position: the slave, m, world.
+        velocity: the slave's velocity, m/s, world.
+        u: the command, body FLU.
+        yaw: the slave's yaw, rad.
+        others: (name, position m world) of every other tracked body.
+        min_separation_m: m.
+        model: the motion model.
+    """
+    model = model or GuardModel()
+    p = np.asarray(position, dtype=np.float64)
+    v = np.asarray(velocity, dtype=np.float64)
+    a_xy, climb = command_world(u, yaw, model)
+    # Where the command is taking the slave over the next reaction time.
+    step = v * model.reaction_s
+    step[:2] += 0.5 * a_xy * model.reaction_s**2
+    step[2] = climb * model.reaction_s
+    for name, other in others:
+        r = np.asarray(other, dtype=np.float64) - p
+        dist = float(np.linalg.norm(r))
+        if dist >= min_separation_m:
+            continue
+        if dist < 1e-9 or float(np.dot(step, r)) > 0.0 or float(np.dot(v, r)) > 0.0:
+            return f"separation: {name} at {dist:.2f} m (< {min_separation_m:.2f} m)"
+    return ""
+
+
+def geofence_breach(
+    position: npt.ArrayLike,
+    velocity: npt.ArrayLike,
+    u: npt.ArrayLike,
+    yaw: float,
+    box_min: npt.ArrayLike,
+    box_max: npt.ArrayLike,
+    model: GuardModel | None = None,
+) -> str:
+    """Why the command must be cut to hover for the geofence, or ``""``.
+
+    Args:
+        position: the slave, m, world.
+        velocity: the slave's velocity, m/s, world.
+        u: the command, body FLU.
+        yaw: the slave's yaw, rad.
+        box_min: the fence's lower corner, m, world.
+        box_max: the fence's upper corner, m, world.
+        model: the motion model.
+    """
+    model = model or GuardModel()
+    p = np.asarray(position, dtype=np.float64)
+    v = np.asarray(velocity, dtype=np.float64).copy()
+    a_xy, climb = command_world(u, yaw, model)
+    v_next = v.copy()
+    v_next[:2] += a_xy * model.reaction_s
+    v_next[2] = climb
+    stop = p + v * model.reaction_s
+    stop[:2] += 0.5 * a_xy * model.reaction_s**2
+    stop[:2] += v_next[:2] * np.abs(v_next[:2]) / (2.0 * model.brake_mps2)
+    stop[2] += v_next[2] * model.reaction_s
+    lo = np.asarray(box_min, dtype=np.float64) + model.fence_margin_m
+    hi = np.asarray(box_max, dtype=np.float64) - model.fence_margin_m
+    for i, axis in enumerate("xyz"):
+        heading = v_next[i] if abs(v_next[i]) > 1e-9 else v[i]
+        if stop[i] > hi[i] and heading > 0.0:
+            return f"geofence: would leave the box through +{axis} (stop {stop[i]:.2f} m)"
+        if stop[i] < lo[i] and heading < 0.0:
+            return f"geofence: would leave the box through -{axis} (stop {stop[i]:.2f} m)"
+    return ""
