@@ -21,6 +21,7 @@ from collections.abc import Sequence
 #: subcommand -> (module, one-line help)
 ROLES: dict[str, tuple[str, str]] = {
     "router": ("services.router.main", "run a Zenoh router (a Python session in router mode)"),
+    "controller": ("services.controller.main", "fly one drone in formation behind its master"),
 }
 
 

@@ -1,0 +1,420 @@
+"""The controller of one drone: poses in, FlightCommands and FormationStatus out.
+
+Subscriptions (all through one Zenoh session):
+
+* ``wingman/bodies/*/pose`` - the slave's own pose, its master's, and every
+  other body's for the separation guard;
+* ``wingman/drones/{id}/telemetry`` - whether the drone is flying;
+* ``wingman/drones/*/formation/status`` - the master drone's state, if the
+  master is a drone (a holding master makes its slaves hold);
+* ``wingman/formations/{id}`` - the assignment (see :mod:`.assignment`).
+
+Publications: ``wingman/drones/{id}/cmd`` (``FlightCommand``, source
+``controller``) and ``wingman/drones/{id}/formation/status``.
+
+A command is computed in the pose callback itself, the moment both the own and
+the master pose of a new mocap frame are in, at most ``control_rate_hz`` times
+a second (:class:`~.pacing.Pacer`); it carries that frame's ``frame_seq``. A
+20 ms timer evaluates the failsafes when poses stop coming, keeps hover and
+land commands going at the control rate and publishes the status at least
+every 200 ms. With no assignment the controller is idle and sends no command.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from services.controller.assignment import AssignmentStore
+from services.controller.guards import GuardModel, geofence_breach, separation_conflict
+from services.controller.pacing import Pacer
+from services.controller.safety import DroneView, PoseWatch, SafetyMonitor, Verdict
+from services.controller.tracker import FormationTracker, TrackResult
+from shared.bus import Bus
+from shared.errors import GeometryError
+from shared.fleet import Fleet
+from shared.models import (
+    BodyPose,
+    FlightCommand,
+    FlightMode,
+    FormationAssignment,
+    FormationState,
+    FormationStatus,
+    Telemetry,
+)
+
+log = logging.getLogger("wingman.controller")
+
+#: How often the timer looks at the failsafes, s.
+TIMER_S = 0.02
+#: The status goes out at least this often, ns.
+STATUS_EVERY_NS = 200_000_000
+#: A pose of another body older than this is not used for separation, ns.
+OTHERS_FRESH_NS = 500_000_000
+
+Clock = Callable[[], int]
+
+
+def _finite_u(u: object) -> tuple[float, float, float, float]:
+    vals = tuple(float(x) for x in np.asarray(u, dtype=np.float64).reshape(4))
+    if not all(math.isfinite(x) for x in vals):
+        raise GeometryError(f"non-finite command {vals}")
+    return tuple(min(1.0, max(-1.0, x)) for x in vals)  # type: ignore[return-value]
+
+
+class Controller:
+    """One drone's formation controller.
+
+    Args:
+        bus: the open session.
+        fleet: the fleet file.
+        drone: the slave's id.
+        clock_ns: monotonic clock for ages and pacing (injected in tests).
+        wall_ns: the wall clock for message stamps.
+    """
+
+    def __init__(
+        self,
+        bus: Bus,
+        fleet: Fleet,
+        drone: str,
+        *,
+        clock_ns: Clock = time.monotonic_ns,
+        wall_ns: Clock = time.time_ns,
+    ) -> None:
+        self.bus = bus
+        self.fleet = fleet
+        self.config = fleet.drone(drone)
+        self.id = self.config.id
+        self.control = fleet.control
+        self._clock = clock_ns
+        self._wall = wall_ns
+        self._drones = {d.id for d in fleet.drones}
+        self._lock = threading.RLock()
+        self._stop = threading.Event()
+        self._timer: threading.Thread | None = None
+
+        c = self.control
+        self._safety = SafetyMonitor(
+            stale_after_ns=int(c.stale_after_ms * 1e6), land_after_ns=int(c.land_after_s * 1e9)
+        )
+        self._pacer = Pacer(c.control_rate_hz)
+        self._guard = GuardModel(reaction_s=0.1 + 1.0 / c.control_rate_hz)
+        self.assignments = AssignmentStore(self.id, on_change=self._assignment_changed)
+
+        self._poses: dict[str, tuple[BodyPose, int]] = {}
+        self._latest_frame: int | None = None
+        self._own = PoseWatch(self.id, self._clock())
+        self._master: PoseWatch | None = None
+        self._drone: DroneView | None = None
+        self._master_status: tuple[FormationState, int] | None = None
+        self._assignment: FormationAssignment | None = None
+        self._tracker: FormationTracker | None = None
+        self._computed_frame = -1
+        self._last_result: TrackResult | None = None
+
+        self._cmd_seq = 0
+        self._last_cmd_ns: int | None = None
+        self._last_status_ns: int | None = None
+        self._last_verdict: Verdict | None = None
+        self._pending_change = False
+
+        #: counters, for logs and tests
+        self.geometry_errors = 0
+        self.commands_sent = 0
+        self.statuses_sent = 0
+
+        self._cmd_pub = bus.publisher(bus.keys.command(self.id))
+        self._status_pub = bus.publisher(bus.keys.formation_status(self.id))
+
+    # ----------------------------------------------------------- lifecycle
+
+    def start(self) -> None:
+        """Subscribe, fetch the assignment and start the timer."""
+        keys = self.bus.keys
+        self.bus.subscribe(keys.body_pose("*"), BodyPose, self.on_pose)
+        self.bus.subscribe(keys.telemetry(self.id), Telemetry, self.on_telemetry)
+        self.bus.subscribe(keys.formation_status("*"), FormationStatus, self.on_status)
+        self.assignments.start(self.bus)
+        self._timer = threading.Thread(target=self._run_timer, name="controller-timer", daemon=True)
+        self._timer.start()
+
+    def stop(self) -> None:
+        """Stop the timer and the assignment subscription."""
+        self._stop.set()
+        if self._timer is not None:
+            self._timer.join(timeout=2.0)
+        self.assignments.stop()
+
+    def _run_timer(self) -> None:
+        while not self._stop.wait(TIMER_S):
+            try:
+                self.tick(frame=False)
+            except Exception:
+                log.exception("%s: timer tick failed", self.id)
+
+    # ----------------------------------------------------------- inputs
+
+    def on_pose(self, pose: BodyPose) -> None:
+        """Every body's pose: store it; the own and master poses may trigger a command."""
+        now = self._clock()
+        with self._lock:
+            self._poses[pose.body] = (pose, now)
+            self._latest_frame = pose.frame_seq
+            master_id = self._assignment.spec.master if self._assignment else None
+            if pose.body == self.id:
+                self._own.note(now, pose.tracked, pose.frame_seq, pose.quality)
+                if pose.tracked and self._tracker is not None:
+                    self._tracker.observe_own(pose)
+            elif pose.body == master_id and self._master is not None:
+                self._master.note(now, pose.tracked, pose.frame_seq, pose.quality)
+                if pose.tracked and self._tracker is not None:
+                    try:
+                        self._tracker.observe_master(pose)
+                    except GeometryError as err:
+                        self._count_geometry(err)
+            else:
+                return
+            self.tick(frame=True, now=now)
+
+    def on_telemetry(self, t: Telemetry) -> None:
+        """The drone's telemetry."""
+        if t.drone != self.id:
+            return
+        with self._lock:
+            self._drone = DroneView(
+                received_ns=self._clock(),
+                link_ok=t.link == "ok",
+                flying=t.flying,
+                emergency=t.emergency,
+            )
+
+    def on_status(self, status: FormationStatus) -> None:
+        """Any drone's formation status; only the master's is kept."""
+        with self._lock:
+            if self._assignment is not None and status.drone == self._assignment.spec.master:
+                self._master_status = (status.state, self._clock())
+
+    def _assignment_changed(self) -> None:
+        with self._lock:
+            self._pending_change = True
+
+    # ----------------------------------------------------------- the tick
+
+    def _apply_assignment(self, now: int) -> None:
+        """Take a new assignment revision (or its clearing) into force."""
+        current = self.assignments.current()
+        self._pending_change = False
+        if current == self._assignment:
+            return
+        self._assignment = current
+        self._safety.reset()
+        self._pacer.reset()
+        self._computed_frame = -1
+        self._last_result = None
+        self._master_status = None
+        if current is None:
+            self._tracker = None
+            self._master = None
+            return
+        master = current.spec.master
+        self._tracker = FormationTracker(current.spec, self.control, self.config.segment_axis)
+        self._master = PoseWatch(master, now)
+        stored = self._poses.get(master)
+        if stored is not None:
+            pose, received = stored
+            self._master.note(received, pose.tracked, pose.frame_seq, pose.quality)
+
+    def _master_state(self, now: int) -> FormationState | None:
+        if self._master_status is None:
+            return None
+        state, received = self._master_status
+        if now - received > 1_000_000_000:
+            return None
+        return state
+
+    def tick(self, *, frame: bool, now: int | None = None) -> None:
+        """Evaluate and, if due, publish. ``frame``: called for a new pose."""
+        with self._lock:
+            now = self._clock() if now is None else now
+            if self._pending_change or self.assignments.current() is not self._assignment:
+                self._apply_assignment(now)
+            a = self._assignment
+            verdict = self._safety.evaluate(
+                now,
+                assigned=a is not None,
+                drone=self._drone,
+                own=self._own,
+                master=self._master,
+                master_state=self._master_state(now),
+                master_name=a.spec.master if a else "master",
+                newest_frame=self._latest_frame,
+            )
+            if a is not None and a.spec.master == self.id:
+                verdict = Verdict("holding", "hover", "an assignment to follow itself")
+            last = self._last_verdict
+            changed = last is None or (verdict.state, verdict.action) != (last.state, last.action)
+            if verdict.action != "track" and self._tracker is not None and changed:
+                self._tracker.note_hover()
+            self._last_verdict = verdict
+
+            if verdict.action == "track":
+                if frame:
+                    self._track(now)
+                elif changed or self._status_due(now):
+                    self._publish_status(now, verdict)
+            elif verdict.action in ("hover", "land"):
+                mode: FlightMode = "hover" if verdict.action == "hover" else "land"
+                if changed or self._pacer.ready(now):
+                    own = self._poses.get(self.id)
+                    seq = own[0].frame_seq if (frame and own) else None
+                    self._publish_command(now, mode, (0.0, 0.0, 0.0, 0.0), seq)
+                    self._publish_status(now, verdict, frame_seq=seq)
+                elif self._status_due(now):
+                    self._publish_status(now, verdict)
+            elif changed or self._status_due(now):
+                self._publish_status(now, verdict)
+
+    def _track(self, now: int) -> None:
+        a, tracker = self._assignment, self._tracker
+        assert a is not None and tracker is not None
+        own = self._poses.get(self.id)
+        master = self._poses.get(a.spec.master)
+        if own is None or master is None:
+            return
+        own_pose, master_pose = own[0], master[0]
+        pair = min(own_pose.frame_seq, master_pose.frame_seq)
+        if pair == self._computed_frame:
+            return
+        if not self._pacer.ready(now):
+            return
+        self._computed_frame = pair
+        frame_seq = max(own_pose.frame_seq, master_pose.frame_seq)
+        try:
+            result = tracker.step(own_pose, master_pose)
+            u = _finite_u(result.u)
+        except GeometryError as err:
+            self._count_geometry(err)
+            tracker.note_hover()
+            verdict = Verdict("holding", "hover", f"degenerate geometry: {err.what}")
+            self._publish_command(now, "hover", (0.0, 0.0, 0.0, 0.0), frame_seq)
+            self._publish_status(now, verdict, frame_seq=frame_seq)
+            return
+        self._last_result = result
+        reason = self._guard_reason(own_pose, result, u, now)
+        if reason:
+            tracker.note_hover()
+            self._publish_command(now, "hover", (0.0, 0.0, 0.0, 0.0), frame_seq)
+            self._publish_status(
+                now, Verdict("holding", "hover", reason), frame_seq=frame_seq, result=result
+            )
+            return
+        mode: FlightMode = "hover" if result.converged else "move"
+        self._publish_command(now, mode, (0.0, 0.0, 0.0, 0.0) if result.converged else u, frame_seq)
+        self._publish_status(
+            now,
+            Verdict("tracking", "track", "converged" if result.converged else ""),
+            frame_seq=frame_seq,
+            result=result,
+        )
+
+    def _guard_reason(
+        self, own: BodyPose, result: TrackResult, u: tuple[float, ...], now: int
+    ) -> str:
+        if result.converged:
+            return ""
+        position = np.asarray(own.position, dtype=np.float64)
+        yaw = result.error.slave_yaw
+        others = [
+            (name, pose.position)
+            for name, (pose, received) in self._poses.items()
+            if name != self.id and pose.tracked and now - received <= OTHERS_FRESH_NS
+        ]
+        reason = separation_conflict(
+            position,
+            result.slave_velocity,
+            u,
+            yaw,
+            others,
+            self.control.min_separation_m,
+            self._guard,
+        )
+        if reason:
+            return reason
+        fence = self.control.geofence
+        if fence is not None:
+            return geofence_breach(
+                position, result.slave_velocity, u, yaw, fence.min, fence.max, self._guard
+            )
+        return ""
+
+    # ----------------------------------------------------------- output
+
+    def _status_due(self, now: int) -> bool:
+        return self._last_status_ns is None or now - self._last_status_ns >= STATUS_EVERY_NS
+
+    def _count_geometry(self, err: GeometryError) -> None:
+        self.geometry_errors += 1
+        (log.warning if self.geometry_errors == 1 else log.debug)(
+            "%s: degenerate geometry (%d so far): %s", self.id, self.geometry_errors, err.what
+        )
+
+    def _publish_command(
+        self,
+        now: int,
+        mode: FlightMode,
+        u: tuple[float, float, float, float],
+        frame_seq: int | None,
+    ) -> None:
+        self._cmd_seq += 1
+        self._last_cmd_ns = now
+        cmd = FlightCommand(
+            drone=self.id,
+            seq=self._cmd_seq,
+            stamp_ns=self._wall(),
+            mode=mode,
+            u=u,
+            source="controller",
+            frame_seq=frame_seq,
+        )
+        self._cmd_pub.put(cmd)
+        self.commands_sent += 1
+
+    def _publish_status(
+        self,
+        now: int,
+        verdict: Verdict,
+        *,
+        frame_seq: int | None = None,
+        result: TrackResult | None = None,
+    ) -> None:
+        result = result if result is not None else self._last_result
+        a = self._assignment
+        fields: dict[str, object] = {}
+        if result is not None and a is not None:
+            t = result.error.translation
+            fields = {
+                "translation": (float(t[0]), float(t[1]), float(t[2])),
+                "distance_m": float(result.error.distance_m),
+                "theta": float(result.error.theta),
+                "converged": bool(
+                    verdict.state == "tracking" and (result.converged or result.within_tolerance)
+                ),
+            }
+        status = FormationStatus(
+            drone=self.id,
+            stamp_ns=self._wall(),
+            revision=a.revision if a else 0,
+            state=verdict.state,
+            reason=verdict.reason,
+            frame_seq=frame_seq,
+            **fields,  # type: ignore[arg-type]
+        )
+        self._status_pub.put(status)
+        self._last_status_ns = now
+        self.statuses_sent += 1
