@@ -1,8 +1,9 @@
 """One slave's formation tracking, pure: poses in, a command out.
 
 A :class:`FormationTracker` holds what one assignment needs between frames:
-the velocity estimators (the slave's own midpoint, its goal's midpoint and the
-master's heading rate, all from poses) and the control law. The service loop
+the velocity estimators (the slave's own midpoint, the master's midpoint and
+its heading rate, all from poses; the goal's velocity follows from them since
+the goal is fixed in the master's frame) and the control law. The service loop
 feeds it every pose and asks it for a command at most ``control_rate_hz``
 times a second; the offline bench drives it the same way. No Zenoh, no clock:
 every time comes from the poses' ``stamp_ns``.
@@ -18,11 +19,11 @@ import numpy.typing as npt
 
 from shared.fleet import ControlConfig
 from shared.geometry import (
+    MIN_SEGMENT_XY_M,
     FormationError,
     FormationShape,
     SegmentAxis,
     formation_error,
-    goal_segment,
     wrap_angle,
 )
 from shared.laws.default import DefaultLaw, DefaultParams
@@ -61,11 +62,6 @@ def make_law(spec: FormationSpec, control: ControlConfig) -> ControlLaw:
         g = control.paper_gains
         return LatchedPaperLaw(PaperGains(kx=g.kx, ky=g.ky, kz=g.kz, kyaw=g.kyaw), tol)
     return DefaultLaw(DefaultParams(tolerance=tol))
-
-
-def _midpoint(segment: object) -> FloatArray:
-    arr = np.asarray(segment, dtype=np.float64)
-    return (arr[0] + arr[1]) / 2.0
 
 
 class _AngleRate:
@@ -130,21 +126,41 @@ class FormationTracker:
         self.segment_axis = segment_axis
         self.law = law if law is not None else make_law(spec, control)
         self._own = VelocityEstimator()
-        self._goal = VelocityEstimator()
+        self._master_mid = VelocityEstimator()
         self._heading = _AngleRate()
         self._last_step_ns: int | None = None
 
     def observe_own(self, pose: BodyPose) -> None:
         """Feed a tracked pose of the slave itself."""
-        self._own.update(pose.stamp_ns, _midpoint(pose.segment), pose.frame_seq)
+        (x1, y1, z1), (x2, y2, z2) = pose.segment
+        self._own.update(
+            pose.stamp_ns, ((x1 + x2) / 2, (y1 + y2) / 2, (z1 + z2) / 2), pose.frame_seq
+        )
 
     def observe_master(self, pose: BodyPose) -> None:
-        """Feed a tracked pose of the master (raises GeometryError if degenerate)."""
-        goal = goal_segment(pose.segment, self.shape)
-        self._goal.update(pose.stamp_ns, _midpoint(goal), pose.frame_seq)
-        seg = np.asarray(pose.segment, dtype=np.float64)
-        heading = math.atan2(seg[1, 1] - seg[0, 1], seg[1, 0] - seg[0, 0])
-        self._heading.update(pose.stamp_ns, heading, pose.frame_seq)
+        """Feed a tracked pose of the master: its midpoint's velocity and its turn rate."""
+        (x1, y1, z1), (x2, y2, z2) = pose.segment
+        self._master_mid.update(
+            pose.stamp_ns, ((x1 + x2) / 2, (y1 + y2) / 2, (z1 + z2) / 2), pose.frame_seq
+        )
+        if math.hypot(x2 - x1, y2 - y1) > MIN_SEGMENT_XY_M:
+            self._heading.update(pose.stamp_ns, math.atan2(y2 - y1, x2 - x1), pose.frame_seq)
+
+    def goal_velocity(self, error: FormationError, master: BodyPose) -> tuple[FloatArray, float]:
+        """The goal midpoint's velocity (m/s, world) and the master's turn rate (rad/s).
+
+        The goal is fixed in the master's frame, so its velocity is the master
+        midpoint's plus ω × (goal - midpoint).
+        """
+        v = self._master_mid.velocity()
+        w = self._heading.rate()
+        (x1, y1, _), (x2, y2, _) = master.segment
+        goal = error.goal
+        rx = (goal[0][0] + goal[1][0]) / 2 - (x1 + x2) / 2
+        ry = (goal[0][1] + goal[1][1]) / 2 - (y1 + y2) / 2
+        v[0] -= w * ry
+        v[1] += w * rx
+        return v, w
 
     def step(self, own: BodyPose, master: BodyPose) -> TrackResult:
         """The command for the latest poses (raises GeometryError if degenerate)."""
@@ -159,9 +175,8 @@ class FormationTracker:
                 dt = 0.0
         self._last_step_ns = stamp
         v_own = self._own.velocity()
-        u, converged = self.law.step(
-            error, v_own, self._goal.velocity(), max(dt, 0.0), self._heading.rate()
-        )
+        v_goal, turn = self.goal_velocity(error, master)
+        u, converged = self.law.step(error, v_own, v_goal, max(dt, 0.0), turn)
         within = (
             error.distance_m <= self.tolerance.position_m
             and abs(error.theta) <= self.tolerance.yaw_rad

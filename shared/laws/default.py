@@ -49,6 +49,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field, fields
+from functools import lru_cache
 
 import numpy as np
 import numpy.typing as npt
@@ -59,7 +60,8 @@ from shared.laws.paper import Tolerance
 
 FloatArray = npt.NDArray[np.float64]
 G = 9.81
-_MODEL_STEP_S = 0.01
+_MODEL_STEP_S = 0.04
+"""s, the step of the model's replay (its lags are discretised exactly)."""
 
 
 @dataclass(frozen=True)
@@ -189,14 +191,29 @@ class _Sim:
     dz: float = 0.0
 
 
+@lru_cache(maxsize=256)
+def _decay(h: float, tau: float) -> float:
+    """1 - exp(-h/τ): how far a first-order lag moves toward its reference in h s."""
+    return 1.0 - math.exp(-h / tau)
+
+
 def _clip(x: float, lim: float = 1.0) -> float:
     return min(lim, max(-lim, x))
 
 
-def _finite3(v: npt.ArrayLike, name: str) -> FloatArray:
-    arr = np.asarray(v, dtype=np.float64)
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise GeometryError(f"{name} must be 3 finite numbers, got {np.asarray(v).tolist()}")
+def _finite3(v: npt.ArrayLike, name: str) -> tuple[float, float, float]:
+    try:
+        x, y, z = (float(c) for c in v)  # type: ignore[union-attr]
+    except (TypeError, ValueError):
+        raise GeometryError(f"{name} must be 3 numbers, got {v!r}") from None
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        raise GeometryError(f"{name} must be finite, got {(x, y, z)}")
+    return x, y, z
+
+
+def _frozen_u(*u: float) -> FloatArray:
+    arr = np.array(u)
+    arr.setflags(write=False)
     return arr
 
 
@@ -218,9 +235,9 @@ class DefaultLaw:
         self._pitch = 0.0
         self._roll = 0.0
         self._rate = 0.0
-        self._integral = np.zeros(3)
-        self._goal_v: FloatArray | None = None
-        self._goal_a = np.zeros(3)
+        self._integral = (0.0, 0.0, 0.0)
+        self._goal_v: tuple[float, float, float] | None = None
+        self._goal_a = (0.0, 0.0, 0.0)
         self.converged = False
 
     # ------------------------------------------------------------------ model
@@ -249,13 +266,14 @@ class DefaultLaw:
         """Integrate the model over ``h`` s under ``cmd``; ``move`` also integrates motion."""
         m = self.params.model
         pitch_ref, roll_ref, vz_ref, rate_ref = self._tilt_refs(cmd, s)
-        k_tilt = 1.0 - math.exp(-h / m.tilt_tau_s)
+        h = round(h, 6)
+        k_tilt = _decay(h, m.tilt_tau_s)
         s.pitch += (pitch_ref - s.pitch) * k_tilt
         s.roll += (roll_ref - s.roll) * k_tilt
-        s.rate += (rate_ref - s.rate) * (1.0 - math.exp(-h / m.yaw_tau_s))
+        s.rate += (rate_ref - s.rate) * _decay(h, m.yaw_tau_s)
         if not move:
             return
-        s.vz += (vz_ref - s.vz) * (1.0 - math.exp(-h / m.vz_tau_s))
+        s.vz += (vz_ref - s.vz) * _decay(h, m.vz_tau_s)
         c, sn = math.cos(s.yaw), math.sin(s.yaw)
         abx, aby = G * math.tan(s.pitch), G * math.tan(s.roll)
         s.vx += (c * abx - sn * aby - s.vx / m.drag_tau_s) * h
@@ -319,29 +337,32 @@ class DefaultLaw:
         """
         p = self.params
         m = p.model
-        t_err = _finite3(error.translation, "translation T")
-        v_meas = _finite3(slave_velocity_world, "slave velocity")
-        v_goal = _finite3(goal_velocity_world, "goal velocity")
+        tx, ty, tz = _finite3(error.translation, "translation T")
+        vmx, vmy, vmz = _finite3(slave_velocity_world, "slave velocity")
+        gx, gy, gz = _finite3(goal_velocity_world, "goal velocity")
         theta = float(error.theta)
         psi = float(error.slave_yaw)
+        dist = float(error.distance_m)
         dt = float(dt)
         w_goal = float(goal_yaw_rate)
-        if not all(math.isfinite(x) for x in (theta, psi, dt, w_goal)):
-            raise GeometryError(f"θ, ψ, dt and goal yaw rate must be finite: {theta, psi, dt}")
+        if not all(math.isfinite(x) for x in (theta, psi, dist, dt, w_goal)):
+            raise GeometryError(
+                f"θ, ψ, |T|, dt and goal yaw rate must be finite: {theta, psi, dist, dt, w_goal}"
+            )
         dt = min(max(dt, 0.0), 0.5)
 
         # 0. The goal's acceleration: filtered difference of its velocity.
         if self._goal_v is not None and dt > 0:
-            raw = (v_goal - self._goal_v) / dt
-            k = 1.0 - math.exp(-dt / p.goal_accel_tau_s) if p.goal_accel_tau_s > 0 else 1.0
-            self._goal_a = self._goal_a + (raw - self._goal_a) * k
-        self._goal_v = v_goal.copy()
-        a_goal = p.goal_accel_ff * self._goal_a
+            k = _decay(round(dt, 6), p.goal_accel_tau_s) if p.goal_accel_tau_s > 0 else 1.0
+            self._goal_a = tuple(  # type: ignore[assignment]
+                a + ((g - g0) / dt - a) * k
+                for a, g, g0 in zip(self._goal_a, (gx, gy, gz), self._goal_v, strict=True)
+            )
+        self._goal_v = (gx, gy, gz)
+        agx, agy, agz = (p.goal_accel_ff * a for a in self._goal_a)
 
         # 1. Bring the modelled tilt and yaw rate up to now.
-        state = _Sim(
-            float(v_meas[0]), float(v_meas[1]), 0.0, self._pitch, self._roll, psi, self._rate
-        )
+        state = _Sim(vmx, vmy, 0.0, self._pitch, self._roll, psi, self._rate)
         self._replay(state, self._t, self._t + dt, move=False, consume=True)
         self._t += dt
         self._pitch, self._roll, self._rate = state.pitch, state.roll, state.rate
@@ -349,36 +370,23 @@ class DefaultLaw:
         # 2. Correct the velocity estimate for its lag with the modelled acceleration.
         c, sn = math.cos(psi), math.sin(psi)
         abx, aby = G * math.tan(self._pitch), G * math.tan(self._roll)
-        ax = c * abx - sn * aby - v_meas[0] / m.drag_tau_s
-        ay = sn * abx + c * aby - v_meas[1] / m.drag_tau_s
+        ax = c * abx - sn * aby - vmx / m.drag_tau_s
+        ay = sn * abx + c * aby - vmy / m.drag_tau_s
         lag = p.velocity_lag_s
-        pred = _Sim(
-            v_meas[0] + ax * lag,
-            v_meas[1] + ay * lag,
-            float(v_meas[2]),
-            self._pitch,
-            self._roll,
-            psi,
-            self._rate,
-        )
+        pred = _Sim(vmx + ax * lag, vmy + ay * lag, vmz, self._pitch, self._roll, psi, self._rate)
 
         # 3. Predict to the moment this step's command takes effect.
-        horizon = m.dead_time_s
-        self._replay(pred, self._t, self._t + horizon, move=True, consume=False)
-        e = (
-            t_err
-            + v_goal * horizon
-            + 0.5 * a_goal * horizon**2
-            - np.array([pred.dx, pred.dy, pred.dz])
-        )
-        v_goal = v_goal + a_goal * horizon
-        theta_p = math.remainder(theta - (pred.yaw - psi) + w_goal * horizon, 2.0 * math.pi)
-        v_rel = np.array([pred.vx, pred.vy, pred.vz]) - v_goal
+        h = m.dead_time_s
+        self._replay(pred, self._t, self._t + h, move=True, consume=False)
+        ex = tx + gx * h + 0.5 * agx * h * h - pred.dx
+        ey = ty + gy * h + 0.5 * agy * h * h - pred.dy
+        ez = tz + gz * h + 0.5 * agz * h * h - pred.dz
+        gx, gy, gz = gx + agx * h, gy + agy * h, gz + agz * h
+        theta_p = math.remainder(theta - (pred.yaw - psi) + w_goal * h, 2.0 * math.pi)
 
         # 4. Converged? (hysteresis; never while the goal moves)
         tol = p.tolerance
-        dist = float(error.distance_m)
-        goal_speed = float(np.linalg.norm(v_goal))
+        goal_speed = math.sqrt(gx * gx + gy * gy + gz * gz)
         if self.converged:
             if (
                 dist > p.hover_exit * tol.position_m
@@ -387,30 +395,29 @@ class DefaultLaw:
             ):
                 self.converged = False
         elif (
-            max(dist, float(np.linalg.norm(e))) <= p.hover_enter * tol.position_m
+            max(dist, math.sqrt(ex * ex + ey * ey + ez * ez)) <= p.hover_enter * tol.position_m
             and max(abs(theta), abs(theta_p)) <= p.hover_enter * tol.yaw_rad
-            and float(np.linalg.norm(v_rel)) <= p.settle_speed_mps
+            and math.dist((pred.vx, pred.vy, pred.vz), (gx, gy, gz)) <= p.settle_speed_mps
             and goal_speed <= p.goal_still_mps
-            and float(np.linalg.norm(self._goal_a)) <= p.goal_still_mps2
+            and math.hypot(*self._goal_a) <= p.goal_still_mps2
         ):
             self.converged = True
         if self.converged:
-            self._send(True, (0.0, 0.0, 0.0, 0.0), horizon)
-            u = np.zeros(4)
-            u.setflags(write=False)
-            return u, True
+            self._send(True, (0.0, 0.0, 0.0, 0.0), h)
+            return _frozen_u(0.0, 0.0, 0.0, 0.0), True
 
         # 5. Horizontal cascade on the predicted state.
-        e_h = e[:2]
-        d = float(np.linalg.norm(e_h))
+        d = math.hypot(ex, ey)
+        ix, iy, iz = self._integral
         if d < p.integral_zone_m:
-            self._integral += e * dt
+            ix, iy, iz = ix + ex * dt, iy + ey * dt, iz + ez * dt
             cap = p.integral_limit_mps / p.ki if p.ki > 0 else 0.0
-            norm = float(np.linalg.norm(self._integral))
+            norm = math.sqrt(ix * ix + iy * iy + iz * iz)
             if norm > cap > 0:
-                self._integral *= cap / norm
+                ix, iy, iz = ix * cap / norm, iy * cap / norm, iz * cap / norm
         else:
-            self._integral[:] = 0.0
+            ix = iy = iz = 0.0
+        self._integral = (ix, iy, iz)
         linear, curve = p.kp * d, math.sqrt(2.0 * p.brake_mps2 * d)
         speed = min(linear, curve, p.v_max_mps)
         # d(speed)/d(distance) along the profile, for the acceleration feed-forward.
@@ -420,31 +427,27 @@ class DefaultLaw:
             slope = p.kp
         else:
             slope = p.brake_mps2 / curve
-        direction = e_h / d if d > 1e-9 else np.zeros(2)
-        v_des = v_goal[:2] + direction * speed + p.ki * self._integral[:2]
-        v_p = np.array([pred.vx, pred.vy])
-        closing = float(np.dot(v_p - v_goal[:2], direction))
-        a_des = (
-            a_goal[:2]
-            + p.kv * (v_des - v_p)
-            - p.accel_ff * slope * closing * direction
-            + v_p / m.drag_tau_s
-        )
+        dx, dy = (ex / d, ey / d) if d > 1e-9 else (0.0, 0.0)
+        vdx = gx + dx * speed + p.ki * ix
+        vdy = gy + dy * speed + p.ki * iy
+        closing = (pred.vx - gx) * dx + (pred.vy - gy) * dy
+        ff = p.accel_ff * slope * closing
+        adx = agx + p.kv * (vdx - pred.vx) - ff * dx + pred.vx / m.drag_tau_s
+        ady = agy + p.kv * (vdy - pred.vy) - ff * dy + pred.vy / m.drag_tau_s
         a_max = G * math.tan(m.tilt_per_unit_rad)
-        a_norm = float(np.linalg.norm(a_des))
+        a_norm = math.hypot(adx, ady)
         if a_norm > a_max:
-            a_des *= a_max / a_norm
+            adx, ady = adx * a_max / a_norm, ady * a_max / a_norm
         cy, sy = math.cos(pred.yaw), math.sin(pred.yaw)
-        a_bx = cy * a_des[0] + sy * a_des[1]
-        a_by = -sy * a_des[0] + cy * a_des[1]
-        pitch_des, roll_des = math.atan(a_bx / G), math.atan(a_by / G)
+        pitch_des = math.atan((cy * adx + sy * ady) / G)
+        roll_des = math.atan((-sy * adx + cy * ady) / G)
         pitch_ref = pred.pitch + p.tilt_lead * (pitch_des - pred.pitch)
         roll_ref = pred.roll + p.tilt_lead * (roll_des - pred.roll)
         ux = _clip(pitch_ref / m.tilt_per_unit_rad)
         uy = _clip(roll_ref / m.tilt_per_unit_rad)
 
         # 6. Vertical: invert the climb-rate lag with the predicted vertical speed.
-        vz_des = v_goal[2] + _clip(p.kz * float(e[2]), p.vz_max_mps) + p.ki * self._integral[2]
+        vz_des = gz + _clip(p.kz * ez, p.vz_max_mps) + p.ki * iz
         vz_ref = pred.vz + m.vz_tau_s * p.kvz * (vz_des - pred.vz)
         uz = _clip(vz_ref / m.vz_per_unit_mps)
 
@@ -452,11 +455,8 @@ class DefaultLaw:
         rate_des = _clip(p.k_yaw * theta_p, p.yaw_rate_max_rps) + w_goal
         uyaw = _clip(rate_des / m.yaw_rate_per_unit_rps)
 
-        cmd = (ux, uy, uz, uyaw)
-        self._send(False, cmd, horizon)
-        u = np.array(cmd)
-        u.setflags(write=False)
-        return u, False
+        self._send(False, (ux, uy, uz, uyaw), h)
+        return _frozen_u(ux, uy, uz, uyaw), False
 
     def _send(self, hover: bool, u: tuple[float, float, float, float], horizon: float) -> None:
         self._flights.append(_Flight(self._t + horizon, hover, u))

@@ -76,11 +76,13 @@ class VelocityEstimator:
         """How many samples were ignored (repeats, non-finite, out of order)."""
         self.restarts = 0
         """How many times the history was restarted (gaps and jumps)."""
+        self._cached: FloatArray | None = None
 
     def reset(self) -> None:
         """Forget every sample."""
         self._samples.clear()
         self._last_seq = None
+        self._cached = None
 
     def update(self, stamp_ns: int, position: npt.ArrayLike, frame_seq: int | None = None) -> None:
         """Add one pose.
@@ -115,9 +117,11 @@ class VelocityEstimator:
             jump = math.sqrt((x - x0) ** 2 + (y - y0) ** 2 + (z - z0) ** 2)
             if dt > self.params.max_gap_s or jump > self.params.max_speed_mps * dt:
                 self._samples.clear()
+                self._cached = None
                 self.restarts += 1
         self._last_seq = frame_seq if frame_seq is not None else self._last_seq
         self._samples.append((stamp, x, y, z))
+        self._cached = None
         horizon = stamp - int(self.params.window_s * 1e9)
         while len(self._samples) > self.params.min_samples and self._samples[0][0] < horizon:
             self._samples.popleft()
@@ -129,18 +133,30 @@ class VelocityEstimator:
 
     def velocity(self) -> FloatArray:
         """The least-squares velocity, m/s, world, shape (3,); zeros until ready."""
-        if not self.ready:
-            return np.zeros(3)
-        t_ref = self._samples[-1][0]
-        ts = [(s[0] - t_ref) * 1e-9 for s in self._samples]
-        n = len(ts)
-        t_mean = sum(ts) / n
-        stt = sum((t - t_mean) ** 2 for t in ts)
-        if stt <= 0.0:
-            return np.zeros(3)
-        out = np.empty(3)
-        for axis in range(3):
-            vals = [s[axis + 1] for s in self._samples]
-            mean = sum(vals) / n
-            out[axis] = sum((t - t_mean) * (v - mean) for t, v in zip(ts, vals, strict=True)) / stt
-        return out
+        if self._cached is not None:
+            return self._cached.copy()
+        out = np.zeros(3)
+        if self.ready:
+            # One pass: slope = Σ(t - t̄)(x - x̄) / Σ(t - t̄)².
+            # Relative to the newest sample, so that the sums do not cancel.
+            t_ref, x_ref, y_ref, z_ref = self._samples[-1]
+            n = len(self._samples)
+            st = stt = sx = sy = sz = stx = sty = stz = 0.0
+            for stamp, xa, ya, za in self._samples:
+                t = (stamp - t_ref) * 1e-9
+                x, y, z = xa - x_ref, ya - y_ref, za - z_ref
+                st += t
+                stt += t * t
+                sx += x
+                sy += y
+                sz += z
+                stx += t * x
+                sty += t * y
+                stz += t * z
+            var = stt - st * st / n
+            if var > 1e-15:
+                out[0] = (stx - st * sx / n) / var
+                out[1] = (sty - st * sy / n) / var
+                out[2] = (stz - st * sz / n) / var
+        self._cached = out
+        return out.copy()

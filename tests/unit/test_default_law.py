@@ -218,10 +218,10 @@ def test_integral_is_clamped() -> None:
     zero = np.zeros(3)
     for _ in range(3000):
         law.step(error_at([0.2, 0.0, 0.0]), zero, zero, 0.033)
-    assert float(np.linalg.norm(law._integral)) * p.ki <= p.integral_limit_mps + 1e-9
+    assert math.hypot(*law._integral) * p.ki <= p.integral_limit_mps + 1e-9
     # Far from the goal the integral is dropped.
     law.step(error_at([1.0, 0.0, 0.0]), zero, zero, 0.033)
-    assert not np.any(law._integral)
+    assert law._integral == (0.0, 0.0, 0.0)
 
 
 @pytest.mark.parametrize("bad", [math.nan, math.inf])
