@@ -21,6 +21,23 @@ from collections.abc import Sequence
 #: subcommand -> (module, one-line help)
 ROLES: dict[str, tuple[str, str]] = {
     "router": ("services.router.main", "run a Zenoh router (a Python session in router mode)"),
+    "up": ("services.launcher.main", "start the whole graph from deploy/compose.yaml"),
+    "ps": ("services.ps.main", "list the running graph's services"),
+    "down": ("services.down.main", "stop a running graph"),
+    "logs": ("services.logs.main", "show or follow one service's log"),
+    "compose": ("services.compose.main", "print the graph, or write a docker compose file"),
+    "health": ("services.health.main", "check one liveliness token or HTTP URL"),
+    "api": ("services.api.main", "serve the REST API (formations, drones, commands, stream)"),
+    "formation": ("services.client.formation", "set, list or clear formations through the API"),
+    "status": ("services.client.status", "show the fleet as a table, through the API"),
+    "takeoff": ("services.client.command", "tell drones to take off, through the API"),
+    "land": ("services.client.command", "tell drones (or --all) to land, through the API"),
+    "hover": ("services.client.command", "tell drones (or --all) to hover, through the API"),
+    "emergency": ("services.client.command", "cut the motors of drones (or --all), via the API"),
+    "reset": ("services.client.command", "reset drones' emergency state, through the API"),
+    "mocap": ("services.mocap.main", "read motion capture, publish gated body poses"),
+    "record": ("services.record.main", "record every key to an MCAP file"),
+    "replay": ("services.replay.main", "republish a recording on its keys, with its timing"),
     "controller": ("services.controller.main", "fly one drone in formation behind its master"),
 }
 
