@@ -73,9 +73,16 @@ class Drone:
         """What the API knows of it: config, pose, telemetry, formation status, services."""
         return dict(self.api.get(f"/api/v1/drones/{self.id}"))
 
+    def _telemetry(self) -> dict[str, Any]:
+        return (self.status().get("telemetry") or {}).get("message") or {}
+
+    def linked(self) -> bool:
+        """Whether its gateway hears it (the latest telemetry's link is ok)."""
+        return self._telemetry().get("link") == "ok"
+
     def flying(self) -> bool:
         """Whether its latest telemetry says it is flying with the link up."""
-        telemetry = (self.status().get("telemetry") or {}).get("message") or {}
+        telemetry = self._telemetry()
         return bool(telemetry.get("flying")) and telemetry.get("link") == "ok"
 
     def converged(self) -> bool:
@@ -152,9 +159,27 @@ class Swarm:
         """What the API knows of every drone."""
         return list(self.api.get("/api/v1/drones"))
 
-    def wait_flying(self, timeout_s: float = 15.0) -> bool:
-        """Wait until every drone flies."""
-        return _wait(lambda: all(d.flying() for d in self), timeout_s)
+    def wait_linked(self, timeout_s: float = 30.0) -> bool:
+        """Wait until every drone's gateway hears it."""
+        return _wait(lambda: all(d.linked() for d in self), timeout_s)
+
+    def wait_flying(self, timeout_s: float = 15.0, *, retry_s: float | None = None) -> bool:
+        """Wait until every drone flies; with ``retry_s``, tell those still landed to take
+        off again that often (a command sent before a gateway listened is lost)."""
+        if retry_s is None:
+            return _wait(lambda: all(d.flying() for d in self), timeout_s)
+        deadline = time.monotonic() + timeout_s
+        while True:
+            landed = [d for d in self if not d.flying()]
+            if not landed:
+                return True
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return False
+            for drone in landed:
+                drone.takeoff()
+            if _wait(lambda: all(d.flying() for d in self), min(retry_s, left)):
+                return True
 
     def wait_converged(self, timeout_s: float = 30.0, drones: list[str] | None = None) -> bool:
         """Wait until every assigned drone (or those named) holds its formation."""

@@ -123,9 +123,11 @@ def _fly(
     }
     slaves = drones if root not in drones else drones[1:]
     specs = chain(slaves, spans, root)
+    if not swarm.wait_linked(timeout_s=60):
+        log.error("not every drone's gateway hears its drone after 60 s")
+        return 1
     log.info("taking off: %s", ", ".join(drones))
-    swarm.takeoff()
-    if not swarm.wait_flying(timeout_s=30):
+    if not swarm.wait_flying(timeout_s=30, retry_s=3.0):
         log.error("not every drone is flying after 30 s")
         return 1
     swarm.assign(specs, replace=True)
