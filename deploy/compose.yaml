@@ -59,7 +59,7 @@ services:
     depends_on:
       router: {condition: service_healthy}
     restart: on-failure
-    healthcheck: {http: "http://127.0.0.1:8000/healthz", start_period: 5s}
+    healthcheck: {http: "${api_url}/healthz", start_period: 5s}
 
   record:
     profiles: [record]

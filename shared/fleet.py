@@ -363,6 +363,11 @@ class SimSection(Section):
         default=50.0, gt=0, le=1000, description="SimTruth messages a second"
     )
     seed: int = Field(default=0, ge=0, description="seeds every random draw; same seed, same run")
+    natnet_data_port: Port = Field(
+        default=1511,
+        description="UDP port the simulated OptiTrack Motive streams frames to (its command "
+        "port is mocap.options.port_command)",
+    )
     drone: SimDroneConfig = Field(
         default_factory=SimDroneConfig, description="parameters of every simulated drone"
     )

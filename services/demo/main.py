@@ -60,9 +60,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="run for this long (e.g. 30s), then exit 0 only if every slave converged",
     )
     parser.add_argument(
-        "--api-url", default="http://127.0.0.1:8000", help="where `wingman up` serves the API"
+        "--api-url", help="where `wingman up` serves the API (default: the fleet file's api)"
     )
     parser.add_argument("--log-dir", type=Path, help="also keep one log file per service here")
+    parser.add_argument(
+        "--project-directory",
+        type=Path,
+        help="where the services run (recordings go to its parent's runs/); "
+        "default: the checkout's deploy/",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -73,6 +79,10 @@ def run(args: argparse.Namespace) -> int:
     up = [sys.executable, "-m", "services", "up", "--sim", "--fleet", str(fleet_file)]
     if args.log_dir:
         up += ["--log-dir", str(args.log_dir)]
+    if args.project_directory:
+        up += ["--project-directory", str(args.project_directory)]
+    if args.api_url is None:
+        args.api_url = f"http://127.0.0.1:{fleet.api.port}"
     if headless_s is not None:
         up += ["--no-color"]
     stop = threading.Event()

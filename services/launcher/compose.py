@@ -196,7 +196,7 @@ class Healthcheck(Model):
     @field_validator("http")
     @classmethod
     def _http_form(cls, value: str | None) -> str | None:
-        if value is not None and not value.startswith(("http://", "https://")):
+        if value is not None and not value.startswith(("http://", "https://", "${")):
             raise ValueError("http must be an http:// or https:// URL")
         return value
 
@@ -438,7 +438,7 @@ def strings_of(service: Service) -> list[tuple[tuple[str | int, ...], str]]:
 def _check_substitutions(compose: ComposeFile, environ: Mapping[str, str]) -> list[Problem]:
     problems: list[Problem] = []
     for name, service in compose.model.services.items():
-        allowed = {"fleet", "prefix", "python"}
+        allowed = {"api_url", "fleet", "prefix", "python"}
         if service.x_wingman.per_drone:
             allowed.add("drone")
         for sub, text in strings_of(service):

@@ -24,7 +24,7 @@ _TOKEN = re.compile(
 _BRACED = re.compile(r"(?P<name>[A-Za-z_][A-Za-z0-9_]*)(?:(?P<op>:-|-|:\?|\?)(?P<arg>.*))?\Z", re.S)
 
 #: Names the launcher defines itself.
-LAUNCHER_VARIABLES = ("drone", "fleet", "prefix", "python")
+LAUNCHER_VARIABLES = ("api_url", "drone", "fleet", "prefix", "python")
 
 
 class InterpolationError(ValueError):

@@ -50,7 +50,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         action="append",
         metavar="ENDPOINT",
         help=f"Zenoh router for liveliness healthchecks, repeatable (env {ENV_CONNECT}; "
-        f"default {DEFAULT_CONNECT})",
+        f"default: the fleet file's zenoh.connect, else {DEFAULT_CONNECT})",
     )
     parser.add_argument(
         "--api-url",
@@ -72,13 +72,21 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def connect_endpoints(args: argparse.Namespace) -> list[str]:
-    """``--connect``, else ``$WINGMAN_ZENOH_CONNECT``, else the default."""
+def connect_endpoints(args: argparse.Namespace, fleet: str | None = None) -> list[str]:
+    """``--connect``, else ``$WINGMAN_ZENOH_CONNECT``, else the fleet file's
+    ``zenoh.connect``, else the default."""
     if args.connect:
         return list(args.connect)
     env = os.environ.get(ENV_CONNECT)
     if env:
         return [e.strip() for e in env.split(",") if e.strip()]
+    if fleet:
+        try:
+            from shared.fleet import load_fleet
+
+            return list(load_fleet(fleet).zenoh.connect)
+        except (ImportError, WingmanError):
+            pass
     return [DEFAULT_CONNECT]
 
 
@@ -173,7 +181,7 @@ async def _up(plan: Plan, args: argparse.Namespace, rundir: RunDir) -> int:
         options=SupervisorOptions(
             grace=args.grace,
             environ=child_environ(),
-            zenoh_connect=connect_endpoints(args),
+            zenoh_connect=connect_endpoints(args, plan.fleet),
             before_stop=None if args.sim else land,
         ),
         on_change=write,

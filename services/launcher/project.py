@@ -147,6 +147,18 @@ def _drone_ids(args: argparse.Namespace, fleet: Path) -> tuple[list[str], str]:
     return [d.id for d in load_fleet(fleet).drones], str(fleet)
 
 
+def _fleet_api_url(fleet: Path) -> str | None:
+    """``${api_url}``: where the fleet file's ``api`` section serves, if the file reads."""
+    try:
+        from shared.fleet import load_fleet
+
+        api = load_fleet(fleet).api
+    except (ImportError, ConfigError):
+        return None
+    host = "127.0.0.1" if api.host in ("0.0.0.0", "") else api.host
+    return f"http://{host}:{api.port}"
+
+
 def load_plan(
     args: argparse.Namespace,
     *,
@@ -176,6 +188,13 @@ def load_plan(
         "python": python or sys.executable,
         "fleet": fleet_as or str(fleet),
     }
+    api_url = (
+        getattr(args, "api_url", None)
+        or _fleet_api_url(fleet)
+        or compose.model.x_wingman.api_url
+        or DEFAULT_API_URL
+    )
+    variables["api_url"] = api_url
     plan = expand(
         compose,
         drones=drones,
@@ -184,9 +203,7 @@ def load_plan(
         environ=environ,
         project=project_name(path, compose.model.name, args.project_name),
         project_dir=project_dir,
-        api_url=getattr(args, "api_url", None)
-        or compose.model.x_wingman.api_url
-        or DEFAULT_API_URL,
+        api_url=api_url,
         drones_source=source,
     )
     plan.fleet = str(fleet)

@@ -65,7 +65,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
         type=int,
         help="command port (default: mocap.options.port_command, or 1510)",
     )
-    natnet.add_argument("--natnet-data-port", type=int, help="data port (default 1511)")
+    natnet.add_argument(
+        "--natnet-data-port", type=int, help="data port (default: sim.natnet_data_port, 1511)"
+    )
     add_zenoh_arguments(parser)
 
 

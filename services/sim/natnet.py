@@ -553,6 +553,7 @@ def natnet_options_from_fleet(fleet: object, **overrides: object) -> NatNetOptio
     base: dict[str, object] = {
         "address": mocap.host,
         "command_port": int(mocap.options.get("port_command", 1510)),
+        "data_port": fleet.sim.natnet_data_port,  # type: ignore[attr-defined]
         "up_axis": mocap.effective_up_axis if mocap.source == "optitrack" else "y",
         "rate_hz": mocap.rate_hz,
     }
