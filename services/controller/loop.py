@@ -266,7 +266,9 @@ class Controller:
             if verdict.action == "track":
                 if frame:
                     self._track(now)
-                elif changed or self._status_due(now):
+                elif self._last_result is not None and (changed or self._status_due(now)):
+                    # Before an assignment's first result there is nothing to report: a status
+                    # now would say |T| = 0. The next frame's status follows within a frame.
                     self._publish_status(now, verdict)
             elif verdict.action in ("hover", "land"):
                 mode: FlightMode = "hover" if verdict.action == "hover" else "land"
