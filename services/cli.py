@@ -24,6 +24,10 @@ ROLES: dict[str, tuple[str, str]] = {
     "gateway": ("services.gateway.main", "fly one AR.Drone: flight commands in, telemetry out"),
     "sim": ("services.sim.main", "simulated AR.Drones over real UDP, and their arena"),
     "demo": ("services.demo.main", "the simulated fleet, end to end, flying a chain"),
+    "experiment": (
+        "services.experiment.main",
+        "fly a paper trial (or ours) with both laws on the simulated fleet; report it",
+    ),
     "up": ("services.launcher.main", "start the whole graph from deploy/compose.yaml"),
     "ps": ("services.ps.main", "list the running graph's services"),
     "down": ("services.down.main", "stop a running graph"),
