@@ -2,9 +2,10 @@
 
 Every run gets its own Zenoh router port, key prefix, API port, NatNet ports
 and block of loopback addresses for its simulated drones, so that runs (and
-tests) can fly side by side on one machine. The graph is the checkout's
-(``deploy/compose.yaml``: router, sim, mocap, a gateway and a controller per
-drone, api, record) with what an experiment needs on top: the simulator holds
+tests) can fly side by side on one machine. The graph has the services of the
+checkout's ``deploy/compose.yaml`` (router, sim, mocap, a gateway and a
+controller per drone, api, record), written out here with what an experiment
+needs on top: every service gets the run's router endpoint, the simulator holds
 the pointer still and lets the runner move it live (``--live``), the recorder
 writes the run's own ``run.mcap``, the API keeps its store in the run
 directory, and no service is restarted behind the experiment's back

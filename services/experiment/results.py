@@ -133,7 +133,9 @@ def _m(value: float | None, digits: int = 3) -> str:
 
 
 def _deg(value: float | None) -> str:
-    return "—" if value is None else f"{value:+.1f}°"
+    if value is None:
+        return "—"
+    return "0.0°" if abs(value) < 0.05 else f"{value:+.1f}°"
 
 
 def _hz(configured: float, measured: float | None) -> str:
