@@ -6,6 +6,8 @@ builds its message in its constructor so that call sites stay short.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 
 class WingmanError(Exception):
     """Root of every error that Wingman raises on purpose."""
@@ -20,9 +22,9 @@ class ConfigError(WingmanError):
             1-based, or ``None`` where no line is known.
     """
 
-    def __init__(self, path: str, problems: list[tuple[str, int | None, str]]) -> None:
+    def __init__(self, path: str, problems: Sequence[tuple[str, int | None, str]]) -> None:
         self.path = path
-        self.problems = problems
+        self.problems = list(problems)
         lines = [
             f"{path}:{line if line is not None else '?'}: {loc}: {msg}"
             for loc, line, msg in problems

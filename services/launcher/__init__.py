@@ -1,8 +1,8 @@
 """``wingman up``: the compose-style launcher that runs the Wingman process graph.
 
-The file: ``yaml_lines`` (YAML with line numbers), ``interpolate`` (``${...}``),
-``compose`` (the checked model), ``expand`` (profiles and per-drone expansion),
-``project`` (options to a plan). Running it: ``process`` and ``sentinel``
+The file: ``interpolate`` (``${...}``), ``compose`` (the checked model, read
+with its lines by ``shared.config_file``), ``expand`` (profiles and per-drone
+expansion), ``project`` (options to a plan). Running it: ``process`` and ``sentinel``
 (children that never outlive the launcher), ``health`` (probes),
 ``supervisor`` (lifecycle), ``output`` (log lines), ``hooks`` (land the fleet),
 ``state`` (what ``ps``, ``down`` and ``logs`` read). Commands: ``main``

@@ -49,9 +49,18 @@ from pydantic import (
     field_validator,
     model_validator,
 )
+from pydantic_core import ErrorDetails
 
 from services.launcher import interpolate
-from services.launcher.yaml_lines import LineMap, Problem, YamlSyntaxError, dotted, load
+from shared.config_file import (
+    LineMap,
+    Problem,
+    dotted,
+    parse_yaml,
+    pydantic_message,
+    read_text,
+    validation_problems,
+)
 from shared.errors import ConfigError
 
 Condition = Literal["service_started", "service_healthy"]
@@ -311,7 +320,7 @@ class ComposeFile:
 
     def error(self, problems: list[Problem]) -> ConfigError:
         """One ConfigError for ``problems``."""
-        return ConfigError(str(self.path), [p.as_tuple() for p in problems])
+        return ConfigError(str(self.path), problems)
 
     def dependency_path(self, service: str, target: str) -> tuple[str | int, ...]:
         """The path of ``service``'s ``depends_on`` entry for ``target`` (either form)."""
@@ -330,59 +339,42 @@ class ComposeFile:
         return deps[index] if index < len(deps) else None
 
 
-def _friendly(err: Mapping[str, Any]) -> str:
+def _friendly(err: ErrorDetails) -> str:
     kind = err["type"]
     loc = err["loc"]
     if kind == "extra_forbidden":
         return f"unknown key '{loc[-1]}'"
     if kind == "missing":
         return f"missing required key '{loc[-1]}'"
-    message = str(err["msg"])
-    message = message.removeprefix("Value error, ")
-    return message
+    return pydantic_message(err)
 
 
-def _validation_problems(exc: ValidationError, lines: LineMap) -> list[Problem]:
-    problems: list[Problem] = []
-    seen: set[tuple[str, str]] = set()
-    for err in exc.errors():
-        loc = tuple(err["loc"])
-        where = dotted(loc)
-        message = _friendly(err)
-        if (where, message) in seen:
-            continue
-        seen.add((where, message))
-        problems.append(Problem(where, lines.line(loc), message))
-    return problems
+def _hint_quoting(problem: tuple[str, int | None, str], text: str) -> Problem:
+    """A YAML error on a line with ``${`` is most likely an unquoted one in a flow."""
+    where, line, message = problem
+    text_lines = text.splitlines()
+    if line is not None and 0 < line <= len(text_lines) and "${" in text_lines[line - 1]:
+        message += " (inside [ ] or { }, quote a value that contains ${...})"
+    return Problem(where, line, message)
 
 
 def load_compose(path: str | Path, environ: Mapping[str, str] | None = None) -> ComposeFile:
     """Read and check a compose file; raises ConfigError naming each problem's line."""
     path = Path(path)
     environ = os.environ if environ is None else environ
+    text = read_text(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(str(path), [("(file)", None, f"cannot read: {exc.strerror}")]) from exc
-    except UnicodeDecodeError as exc:
-        raise ConfigError(str(path), [("(file)", None, f"not UTF-8 text: {exc}")]) from exc
-    try:
-        data, lines, problems = load(text)
-    except YamlSyntaxError as exc:
-        problem = exc.problem
-        text_lines = text.splitlines()
-        line = problem.line or 0
-        if 0 < line <= len(text_lines) and "${" in text_lines[line - 1]:
-            problem.message += " (inside [ ] or { }, quote a value that contains ${...})"
-        raise ConfigError(str(path), [problem.as_tuple()]) from exc
+        data, lines, problems = parse_yaml(text, str(path))
+    except ConfigError as exc:
+        raise ConfigError(str(path), [_hint_quoting(p, text) for p in exc.problems]) from None
     if not isinstance(data, dict):
-        problems.append(Problem("(top level)", 1, "the file must be a mapping with 'services:'"))
-        raise ConfigError(str(path), [p.as_tuple() for p in problems])
+        problems.append(Problem("<root>", 1, "the file must be a mapping with 'services:'"))
+        raise ConfigError(str(path), problems)
     try:
         model = ComposeModel.model_validate(data)
     except ValidationError as exc:
-        problems.extend(_validation_problems(exc, lines))
-        raise ConfigError(str(path), [p.as_tuple() for p in problems]) from exc
+        problems.extend(validation_problems(exc, lines, _friendly))
+        raise ConfigError(str(path), problems) from None
     compose = ComposeFile(path, model, lines)
     problems.extend(_check_names(compose))
     problems.extend(_check_substitutions(compose, environ))

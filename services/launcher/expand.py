@@ -27,7 +27,7 @@ from services.launcher.compose import (
     Service,
     strings_of,
 )
-from services.launcher.yaml_lines import Problem
+from shared.config_file import Problem
 from shared.errors import ConfigError
 
 _DRONE_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*\Z")

@@ -29,7 +29,7 @@ from services.launcher.compose import ComposeFile, load_compose, project_name
 from services.launcher.errors import LauncherError
 from services.launcher.expand import Plan, active_profiles, expand, needs_drones
 from services.launcher.state import RunDir, projects, state_root
-from services.launcher.yaml_lines import Problem
+from shared.config_file import Problem
 from shared.errors import ConfigError
 
 DEFAULT_COMPOSE_FILES = ("deploy/compose.yaml",)
