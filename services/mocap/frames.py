@@ -7,26 +7,23 @@ vector part (so a rigid body defined level in Motive is level in the world).
 With ``up_axis='z'`` (Vicon, Qualisys, Motive set to z up) nothing changes.
 
 This is ingestion's hot path (50 bodies at 1 kHz, ``bench/mocap_ingest.py``), so
-it works on plain floats, and :func:`encode_body_pose` serialises plain data
-rather than building models; ``tests/mocap/test_frames.py`` checks that the bytes
-are exactly the models' JSON.
+it works on plain floats (``shared.geometry``'s ``*_floats`` functions), and
+:func:`encode_body_pose` serialises plain data rather than building models;
+``tests/mocap/test_frames.py`` checks that the bytes are exactly the models' JSON.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
-import numpy as np
-import numpy.typing as npt
 from pydantic_core import to_json
 
 from services.mocap.gate import Quat, Vec3, Verdict
+from shared.geometry import SegmentAxis, segment_from_pose_floats, yaw_from_quaternion_floats
 
 UpAxis = Literal["y", "z"]
-SegmentAxis = Literal["+x", "-x", "+y", "-y"]
 
 
 def vendor_to_world(
@@ -38,41 +35,6 @@ def vendor_to_world(
     if up_axis == "z":
         return (x, y, z), (qx, qy, qz, qw)
     return (x, -z, y), (qx, -qz, qy, qw)
-
-
-# TODO: use shared.geometry (yaw_from_quaternion) once it is merged; same signature.
-def _yaw_from_quaternion(q: npt.ArrayLike) -> float:
-    """Yaw of the body x axis, rad CCW from world x, of a quaternion (x, y, z, w)."""
-    x, y, z, w = (float(v) for v in np.asarray(q, dtype=float).reshape(4))
-    return _yaw(x, y, z, w)
-
-
-def _yaw(x: float, y: float, z: float, w: float) -> float:
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
-_AXIS_ANGLE = {"+x": 0.0, "+y": math.pi / 2, "-x": math.pi, "-y": -math.pi / 2}
-
-
-# TODO: use shared.geometry (segment_from_pose) once it is merged; same signature.
-def _segment_from_pose(
-    position: npt.ArrayLike, yaw: float, span_m: float, axis: SegmentAxis
-) -> np.ndarray:
-    """The body's two formation points (2, 3): centred on ``position``, ``span_m``
-    apart along ``axis`` turned by ``yaw``, in the xy plane at the body's z.
-    """
-    p = np.asarray(position, dtype=float).reshape(3)
-    first, second = _segment(float(p[0]), float(p[1]), float(p[2]), yaw, span_m, axis)
-    return np.array([first, second])
-
-
-def _segment(
-    x: float, y: float, z: float, yaw: float, span_m: float, axis: str
-) -> tuple[Vec3, Vec3]:
-    heading = yaw + _AXIS_ANGLE[axis]
-    hx = 0.5 * span_m * math.cos(heading)
-    hy = 0.5 * span_m * math.sin(heading)
-    return (x - hx, y - hy, z), (x + hx, y + hy, z)
 
 
 @dataclass(frozen=True)
@@ -100,7 +62,7 @@ def encode_body_pose(spec: BodySpec, verdict: Verdict, frame_seq: int, stamp_ns:
     """
     x, y, z = verdict.position
     qx, qy, qz, qw = verdict.quaternion
-    yaw = _yaw(qx, qy, qz, qw)
+    yaw = yaw_from_quaternion_floats(qx, qy, qz, qw)
     return to_json(
         {
             "v": 1,
@@ -110,7 +72,7 @@ def encode_body_pose(spec: BodySpec, verdict: Verdict, frame_seq: int, stamp_ns:
             "position": verdict.position,
             "quaternion": verdict.quaternion,
             "yaw": yaw,
-            "segment": _segment(x, y, z, yaw, spec.span_m, spec.axis),
+            "segment": segment_from_pose_floats(x, y, z, yaw, spec.span_m, spec.axis),
             "tracked": verdict.tracked,
             "quality": verdict.quality,
         }

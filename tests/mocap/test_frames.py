@@ -11,8 +11,6 @@ from hypothesis import strategies as st
 
 from services.mocap.frames import (
     BodySpec,
-    _segment_from_pose,
-    _yaw_from_quaternion,
     encode_body_pose,
     encode_mocap_frame,
     vendor_to_world,
@@ -20,6 +18,12 @@ from services.mocap.frames import (
 from services.mocap.gate import Gate, Verdict
 from services.mocap.ingest import Ingestor
 from services.sim.natnet import world_to_vendor
+from shared.geometry import (
+    segment_from_pose,
+    segment_from_pose_floats,
+    yaw_from_quaternion,
+    yaw_from_quaternion_floats,
+)
 from shared.models.pose import BodyPose, MocapFrame
 
 
@@ -40,7 +44,7 @@ def test_a_yaw_is_a_turn_about_motive_y() -> None:
     _, q = world_to_vendor((0, 0, 0), yaw_q(math.pi / 2), "y")
     np.testing.assert_allclose(q, (0, math.sin(math.pi / 4), 0, math.cos(math.pi / 4)))
     _, back = vendor_to_world((0, 0, 0), q, "y")
-    assert _yaw_from_quaternion(back) == pytest.approx(math.pi / 2)
+    assert yaw_from_quaternion(back) == pytest.approx(math.pi / 2)
 
 
 @pytest.mark.parametrize("up", ["y", "z"])
@@ -57,7 +61,7 @@ def test_round_trip_of_random_poses(up: str) -> None:
 
 
 def test_yaw_of_tilted_bodies_is_the_heading() -> None:
-    assert _yaw_from_quaternion(yaw_q(-2.5)) == pytest.approx(-2.5)
+    assert yaw_from_quaternion(yaw_q(-2.5)) == pytest.approx(-2.5)
     # Pitched 20 deg (about body y), then yawed 1 rad: heading is still 1 rad.
     pitch = (0.0, math.sin(0.1745), 0.0, math.cos(0.1745))
     w1, x1, y1, z1 = yaw_q(1.0)[3], *yaw_q(1.0)[:3]
@@ -68,7 +72,7 @@ def test_yaw_of_tilted_bodies_is_the_heading() -> None:
         w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
         w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
     )
-    assert _yaw_from_quaternion(q) == pytest.approx(1.0)
+    assert yaw_from_quaternion(q) == pytest.approx(1.0)
 
 
 @pytest.mark.parametrize(
@@ -83,7 +87,7 @@ def test_yaw_of_tilted_bodies_is_the_heading() -> None:
     ],
 )
 def test_segment_is_centred_along_the_turned_axis(axis, yaw, direction) -> None:
-    seg = _segment_from_pose((1.0, 2.0, 3.0), yaw, 0.5, axis)
+    seg = segment_from_pose((1.0, 2.0, 3.0), yaw, 0.5, axis)
     np.testing.assert_allclose(seg.mean(axis=0), (1.0, 2.0, 3.0), atol=1e-12)
     np.testing.assert_allclose(seg[1] - seg[0], 0.5 * np.array(direction), atol=1e-12)
 
@@ -119,7 +123,7 @@ def test_ingestor_maps_names_converts_and_publishes_valid_models() -> None:
     assert pose.tracked and pose.frame_seq == 1 and pose.stamp_ns == 1_000_000_000
     np.testing.assert_allclose(pose.position, (1.0, 2.0, 0.5), atol=1e-12)
     assert pose.yaw == pytest.approx(0.3)
-    q1, q2 = _segment_from_pose(pose.position, 0.3, 0.5, "+y")
+    q1, q2 = segment_from_pose(pose.position, 0.3, 0.5, "+y")
     np.testing.assert_allclose(pose.segment, (q1, q2), atol=1e-12)
     assert frames[0].bodies == [pose] and frames[0].source == "test"
     assert ing.unknown == {"stranger"}
@@ -149,8 +153,8 @@ def test_hand_written_json_is_the_models_json(
     verdict = Verdict("d-1.x_2", position, q, tracked, quality, 0)  # type: ignore[arg-type]
     text = encode_body_pose(spec, verdict, seq, stamp)
     decoded = BodyPose.model_validate_json(text)
-    yaw = _yaw_from_quaternion(q)
-    seg = _segment_from_pose(position, yaw, 0.45, axis)
+    yaw = yaw_from_quaternion_floats(*q)
+    seg = segment_from_pose_floats(*position, yaw, 0.45, axis)
     expected = BodyPose(
         body="d-1.x_2",
         frame_seq=seq,
