@@ -4,6 +4,7 @@
     wingman mocap --source optitrack --host 10.0.0.5 --option interface_ip=10.0.0.2
     wingman mocap --source mock                    # libmotioncapture's mock, fleet at start
     wingman mocap --source replay runs/flight.csv --speed 2
+    wingman mocap --source replay runs/flight.mcap # a `wingman record` recording
 
 Publishes ``BodyPose`` on ``{prefix}/bodies/{body}/pose`` for each fleet body
 and a ``MocapFrame`` on ``{prefix}/mocap/frame`` per frame, stamped at receipt;
@@ -57,7 +58,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     add_fleet_argument(parser)
     g = parser.add_argument_group("mocap")
     g.add_argument("--source", choices=SOURCES, help="backend (default mocap.source)")
-    g.add_argument("file", nargs="?", type=Path, help="with --source replay: a TUM or CSV file")
+    g.add_argument(
+        "file",
+        nargs="?",
+        type=Path,
+        help="with --source replay: a TUM or CSV file, or an MCAP recording",
+    )
     g.add_argument("--host", help="the mocap server's address (default mocap.host)")
     g.add_argument(
         "--option",

@@ -28,6 +28,10 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from pydantic import ValidationError
+
+from shared.models.pose import BodyPose
+from shared.recording.reader import read_messages
 from shared.trajectory import PoseSample, read_trajectory
 
 log = logging.getLogger("wingman.mocap")
@@ -36,6 +40,8 @@ log = logging.getLogger("wingman.mocap")
 LIBMOTIONCAPTURE_SOURCES = ("optitrack", "vicon", "qualisys", "vrpn", "mock")
 NAT_CONNECT = 0
 NAT_SERVERINFO = 1
+#: The poses in a recording, under whatever prefix it was made with.
+POSE_PATTERN = "**/bodies/*/pose"
 
 
 @dataclass(frozen=True)
@@ -129,46 +135,47 @@ class LibmotioncaptureSource:
 
 
 class ReplaySource:
-    """Poses from a TUM or CSV file (world frame), republished with their original timing.
+    """Poses from a file, republished with their original timing; ``speed`` 2 plays twice as fast.
 
-    Samples sharing a time form one frame. ``speed`` 2 plays twice as fast.
+    * A TUM or CSV file (world frame): samples sharing a time form one frame.
+    * A Wingman MCAP recording (``.mcap``; a split recording's base name stands
+      for its parts): the recorded ``BodyPose``s, a frame per ``frame_seq``, at
+      the time the recording's mocap received it (``stamp_ns``). Only tracked
+      poses are read; the gate judges the rest missing again, as it did then.
     """
 
     def __init__(self, path: str | Path, *, speed: float = 1.0, body: str | None = None) -> None:
-        path = Path(path)
-        if path.suffix.lower() == ".mcap":
-            # Hook: MCAP replay belongs to shared.recording (being written). When it
-            # lands, read its BodyPose/MocapFrame records here into RawFrames.
-            raise NotImplementedError(
-                "MCAP replay is shared.recording's; replay a TUM or CSV file for now"
-            )
         if speed <= 0:
             raise ValueError(f"speed must be positive, got {speed}")
-        self.path = path
+        self.path = Path(path)
         self.speed = speed
-        self.samples: list[PoseSample] = read_trajectory(path, body)
+        #: The file's samples, all read up front; None for a recording, which is streamed.
+        self.samples: list[PoseSample] | None = None
+        if self.path.suffix.lower() != ".mcap":
+            self.samples = read_trajectory(self.path, body)
 
-    def groups(self) -> list[tuple[float, list[PoseSample]]]:
-        """The samples grouped by time, in order."""
+    def groups(self) -> Iterator[tuple[float, list[PoseSample]]]:
+        """The samples grouped into frames, in order: (time in s, the frame's samples)."""
+        if self.samples is None:
+            return recorded_frames(self.path)
         out: list[tuple[float, list[PoseSample]]] = []
         for s in self.samples:
             if out and out[-1][0] == s.t:
                 out[-1][1].append(s)
             else:
                 out.append((s.t, [s]))
-        return out
+        return iter(out)
 
     def open(self, stop: threading.Event) -> bool:
         return not stop.is_set()
 
     def frames(self, stop: threading.Event) -> Iterator[RawFrame]:
         """Every frame of the file at its time (scaled by ``speed``), then stop."""
-        groups = self.groups()
-        if not groups:
-            return
-        t0 = groups[0][0]
-        start = time.monotonic()
-        for t, samples in groups:
+        t0: float | None = None
+        start = 0.0
+        for t, samples in self.groups():
+            if t0 is None:
+                t0, start = t, time.monotonic()
             due = start + (t - t0) / self.speed
             delay = due - time.monotonic()
             if delay > 0 and stop.wait(delay):
@@ -179,3 +186,26 @@ class ReplaySource:
                 time.time_ns(),
                 {s.body: (s.position, s.quaternion) for s in samples},
             )
+
+
+def recorded_frames(path: str | Path) -> Iterator[tuple[float, list[PoseSample]]]:
+    """The mocap frames of a Wingman recording: (receipt time in s, its tracked poses).
+
+    A frame is a run of ``BodyPose`` messages with one ``frame_seq`` (ingestion
+    publishes a frame's poses together); its time is the first pose's
+    ``stamp_ns``. A payload that is not a valid ``BodyPose`` is skipped.
+    """
+    group: tuple[int, float, list[PoseSample]] | None = None
+    for message in read_messages(path, [POSE_PATTERN], decode=False):
+        try:
+            pose = BodyPose.model_validate_json(message.data)
+        except ValidationError:
+            continue
+        if group is None or group[0] != pose.frame_seq:
+            if group is not None:
+                yield group[1], group[2]
+            group = (pose.frame_seq, pose.stamp_ns / 1e9, [])
+        if pose.tracked:
+            group[2].append(PoseSample(group[1], pose.body, pose.position, pose.quaternion))
+    if group is not None:
+        yield group[1], group[2]

@@ -6,8 +6,9 @@ never delays the ones after it. A thread reads ahead of the publisher (a bounded
 queue), so that opening the next chunk does not delay a message. Each payload is
 republished byte for byte on the key it was recorded on.
 
-``wingman replay`` is the command; :func:`replay_mocap` is what mocap ingestion
-calls to play back only the mocap keys of a recording.
+``wingman replay`` is the command; :func:`replay_mocap` plays back only the mocap
+keys of a recording. (``wingman mocap --source replay FILE.mcap`` instead reads
+the recorded poses and ingests them afresh: ``services/mocap/sources.py``.)
 """
 
 from __future__ import annotations
