@@ -199,7 +199,12 @@ class Bus:
         self._entities: list[object] = []
 
     def __enter__(self) -> Bus:
-        self._session = zenoh.open(self.options.to_config())
+        return self.open()
+
+    def open(self) -> Bus:
+        """Open the session, as entering the ``with`` block does; for a bus kept longer."""
+        if self._session is None:
+            self._session = zenoh.open(self.options.to_config())
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -1,15 +1,15 @@
 """Health probes: an HTTP URL, a Zenoh liveliness token, or a command.
 
 All Zenoh use of the launcher is in :class:`LivelinessClient`: one client
-session, opened on the first liveliness probe (the router it connects to is
-usually one of the services being started, so it cannot be opened earlier),
-and re-opened on the next probe while it cannot connect.
+session (a :class:`shared.bus.Bus`, as every Wingman process opens it), opened
+on the first liveliness probe (the router it connects to is usually one of the
+services being started, so it cannot be opened earlier), and re-opened on the
+next probe while it cannot connect.
 """
 
 from __future__ import annotations
 
 import asyncio
-import json
 import logging
 import threading
 import urllib.error
@@ -22,7 +22,7 @@ from services.launcher.expand import HealthSpec
 from services.launcher.process import spawn
 
 if TYPE_CHECKING:
-    import zenoh
+    from shared.bus import Bus
 
 log = logging.getLogger("wingman.launcher.health")
 
@@ -44,57 +44,53 @@ class LivelinessClient:
 
     def __init__(self, connect: Sequence[str]) -> None:
         self.connect = list(connect) or [DEFAULT_CONNECT]
-        self._session: zenoh.Session | None = None
+        self._bus: Bus | None = None
         self._lock = threading.Lock()
         self._closed = False
         self._warned = False
 
-    def _open(self) -> zenoh.Session:
-        import zenoh  # only a launcher with a liveliness check pays for the import
+    def _open(self) -> Bus:
+        # Only a launcher with a liveliness check pays for importing zenoh.
+        from shared.bus import Bus, ZenohOptions
 
-        conf = zenoh.Config()
-        conf.insert_json5("mode", '"client"')
-        conf.insert_json5("connect/endpoints", json.dumps(self.connect))
-        conf.insert_json5("scouting/multicast/enabled", "false")
-        return zenoh.open(conf)
+        return Bus(ZenohOptions(mode="client", connect=tuple(self.connect))).open()
 
-    def session(self) -> zenoh.Session | None:
-        """The session, opening it if needed; None while no router answers."""
+    def bus(self) -> Bus | None:
+        """The bus, opening it if needed; None while no router answers."""
         with self._lock:
             if self._closed:
                 return None
-            if self._session is None:
+            if self._bus is None:
                 try:
-                    self._session = self._open()
+                    self._bus = self._open()
                 except Exception as exc:  # zenoh.ZError: no router at the endpoints yet
                     if not self._warned:
                         log.debug("no Zenoh router at %s yet: %s", ", ".join(self.connect), exc)
                         self._warned = True
                     return None
-            return self._session
+            return self._bus
 
     def alive(self, key: str, timeout: float) -> bool:
         """Whether a liveliness token matching ``key`` is declared now (blocking)."""
-        session = self.session()
-        if session is None:
+        bus = self.bus()
+        if bus is None:
             return False
         try:
-            replies = session.liveliness().get(key, timeout=max(timeout, 0.05))
-            return any(reply.ok is not None for reply in replies)
+            return bool(bus.alive_now(key, timeout_s=max(timeout, 0.05)))
         except Exception as exc:  # a closed or broken session: drop it, reopen next time
             log.debug("liveliness query for %s failed: %s", key, exc)
             with self._lock:
-                self._session = None
+                self._bus = None
             return False
 
     def close(self) -> None:
         """Close the session (idempotent)."""
         with self._lock:
             self._closed = True
-            session, self._session = self._session, None
-        if session is not None:
+            bus, self._bus = self._bus, None
+        if bus is not None:
             try:
-                session.close()
+                bus.close()
             except Exception as exc:
                 log.debug("closing the Zenoh session: %s", exc)
 
