@@ -1,10 +1,12 @@
-"""Helpers for the launcher's tests: free ports, waits on conditions, journals, plans."""
+"""Helpers for the launcher's tests: journals, plans, and waits inside an event loop.
+
+Free ports and waits on conditions are ``tests.support.procs``'s.
+"""
 
 from __future__ import annotations
 
 import asyncio
 import os
-import socket
 import sys
 import time
 from collections.abc import Awaitable, Callable, Collection, Sequence
@@ -20,31 +22,10 @@ PY = sys.executable
 PROG = Path(__file__).with_name("prog.py")
 
 
-def free_port() -> int:
-    """A TCP port on 127.0.0.1 that was free a moment ago."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def wait_for(
-    condition: Callable[[], T], timeout: float = 10.0, interval: float = 0.02, what: str = ""
-) -> T:
-    """Poll ``condition`` until it is truthy; fail after ``timeout`` seconds."""
-    deadline = time.monotonic() + timeout
-    while True:
-        value = condition()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what or condition}")
-        time.sleep(interval)
-
-
 async def async_wait_for(
     condition: Callable[[], T], timeout: float = 10.0, interval: float = 0.02, what: str = ""
 ) -> T:
-    """:func:`wait_for` inside an event loop."""
+    """``tests.support.procs.wait_for`` inside an event loop."""
     deadline = time.monotonic() + timeout
     while True:
         value = condition()

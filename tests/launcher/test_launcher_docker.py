@@ -13,7 +13,7 @@ import yaml
 
 from services.launcher import cmd_compose, cmd_health
 from services.launcher.docker import CONTAINER_FLEET, IMAGE, duration
-from tests.launcher.helpers import free_port
+from tests.support.procs import free_port
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -14,7 +14,8 @@ import pytest
 from services.launcher.errors import LauncherError
 from services.launcher.process import Sentinel, group_members, pid_alive
 from services.launcher.state import RunDir, state_root
-from tests.launcher.helpers import read_pid, wait_for
+from tests.launcher.helpers import read_pid
+from tests.support.procs import wait_for
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -21,13 +21,13 @@ from tests.launcher.helpers import (
     all_gone,
     async_wait_for,
     events,
-    free_port,
     journal,
     make_plan,
     prog,
     read_pid,
     run_until,
 )
+from tests.support.procs import free_port
 
 
 def compose(work: Path, text: str) -> Path:

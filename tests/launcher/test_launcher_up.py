@@ -18,7 +18,8 @@ import pytest
 from services.launcher import cmd_down, cmd_logs, cmd_ps
 from services.launcher.process import pid_alive
 from services.launcher.state import RunDir
-from tests.launcher.helpers import all_gone, events, free_port, prog, read_pid, svc, wait_for
+from tests.launcher.helpers import all_gone, events, prog, read_pid, svc
+from tests.support.procs import free_port, wait_for
 
 ROOT = Path(__file__).resolve().parents[2]
 UP = [sys.executable, "-m", "services.launcher.main"]

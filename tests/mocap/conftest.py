@@ -14,7 +14,7 @@ import pytest
 from shared.bus import Bus
 from shared.models.mocap import MocapStatus
 from shared.models.pose import BodyPose
-from tests.support.procs import running, wait_for, wingman_command
+from tests.support.procs import free_port, running, wait_for, wingman_command
 
 PYTHON_NATNET = ["-m", "services.sim.natnet"]
 
@@ -46,9 +46,7 @@ mocap:
 
 def free_udp_port() -> int:
     """A UDP port on 127.0.0.1 that was free a moment ago."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+    return free_port(socket.SOCK_DGRAM)
 
 
 @dataclass
