@@ -16,6 +16,8 @@ from shared.models.formation import (
     Law,
     Side,
 )
+from shared.models.mocap import MocapStatus
+from shared.models.pointer import PointerSet
 from shared.models.pose import BodyPose, MocapFrame, PoseQuality
 from shared.models.telemetry import LinkState, Telemetry
 from shared.models.truth import BodyTruth, SimTruth
@@ -34,6 +36,8 @@ __all__ = [
     "LinkState",
     "Message",
     "MocapFrame",
+    "MocapStatus",
+    "PointerSet",
     "PoseQuality",
     "Quaternion",
     "Side",

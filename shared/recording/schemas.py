@@ -24,6 +24,7 @@ from shared.models import (
     FormationAssignment,
     FormationStatus,
     MocapFrame,
+    PointerSet,
     SimTruth,
     Telemetry,
 )
@@ -45,6 +46,7 @@ _KEY_MODELS: tuple[tuple[Callable[[Keys], str], type[BaseModel]], ...] = (
     (lambda k: k.formation_status("*"), FormationStatus),
     (lambda k: k.formation("*"), FormationAssignment),
     (lambda k: k.sim_truth(), SimTruth),
+    (lambda k: k.sim_pointer_set(), PointerSet),
 )
 
 #: Every recorded model by its schema name, for readers.

@@ -13,6 +13,7 @@ from shared.models import (
     FormationAssignment,
     FormationStatus,
     MocapFrame,
+    PointerSet,
     SimTruth,
     Telemetry,
 )
@@ -36,6 +37,7 @@ from shared.recording.schemas import (
         ("wingman/drones/d3/formation/status", FormationStatus),
         ("wingman/formations/d2", FormationAssignment),
         ("wingman/sim/truth", SimTruth),
+        ("wingman/sim/pointer/set", PointerSet),
     ],
 )
 def test_every_key_of_the_key_space_has_its_model(key: str, model: type) -> None:
@@ -65,7 +67,7 @@ def test_the_prefix_is_the_fleets() -> None:
 MODELS = [BodyPose, MocapFrame, FlightCommand, Telemetry, FormationStatus, FormationAssignment]
 
 
-@pytest.mark.parametrize("model", [*MODELS, SimTruth])
+@pytest.mark.parametrize("model", [*MODELS, SimTruth, PointerSet])
 def test_schemas_are_the_models_json_schemas(model: type) -> None:
     schema = schema_for_model(model)
     assert schema.encoding == SCHEMA_ENCODING == "jsonschema"
