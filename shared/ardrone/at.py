@@ -221,6 +221,15 @@ def _expect(name: str, args: Sequence[_Arg], kinds: str, optional: int = 0) -> N
             raise CodecError(CODEC, f"AT*{name}: argument {i + 1} must be a quoted string")
 
 
+def _flag_value(progressive: bool, combined_yaw: bool, absolute_control: bool) -> int:
+    """The PCMD / PCMD_MAG ``flag`` of these bits (the inverse of :func:`_flag_bits`)."""
+    return (
+        (PcmdFlag.PROGRESSIVE if progressive else 0)
+        | (PcmdFlag.COMBINED_YAW if combined_yaw else 0)
+        | (PcmdFlag.ABSOLUTE_CONTROL if absolute_control else 0)
+    )
+
+
 def _flag_bits(name: str, flag: int) -> tuple[bool, bool, bool]:
     if not 0 <= flag <= 7:
         raise CodecError(CODEC, f"AT*{name}: flag {flag} has bits other than 0-2")
@@ -331,11 +340,7 @@ class Pcmd(_Command):
     @property
     def flag(self) -> int:
         """The integer flag field (:class:`PcmdFlag` bits)."""
-        return (
-            (PcmdFlag.PROGRESSIVE if self.progressive else 0)
-            | (PcmdFlag.COMBINED_YAW if self.combined_yaw else 0)
-            | (PcmdFlag.ABSOLUTE_CONTROL if self.absolute_control else 0)
-        )
+        return _flag_value(self.progressive, self.combined_yaw, self.absolute_control)
 
     def _args(self) -> list[bytes]:
         values = [
@@ -383,11 +388,7 @@ class PcmdMag(_Command):
     @property
     def flag(self) -> int:
         """The integer flag field (:class:`PcmdFlag` bits)."""
-        return (
-            (PcmdFlag.PROGRESSIVE if self.progressive else 0)
-            | (PcmdFlag.COMBINED_YAW if self.combined_yaw else 0)
-            | (PcmdFlag.ABSOLUTE_CONTROL if self.absolute_control else 0)
-        )
+        return _flag_value(self.progressive, self.combined_yaw, self.absolute_control)
 
     def _args(self) -> list[bytes]:
         values = [
