@@ -64,23 +64,22 @@ class _ReadAhead:
     def _run(self, source: Callable[[], Iterable[RecordedMessage]]) -> None:
         try:
             for message in source():
-                while not self._stop.is_set():
-                    try:
-                        self._queue.put(message, timeout=0.1)
-                        break
-                    except queue.Full:
-                        continue
-                if self._stop.is_set():
+                if not self._put(message):
                     return
         except BaseException as err:  # handed to the publishing thread
             self.error = err
         finally:
-            while not self._stop.is_set():
-                try:
-                    self._queue.put(_END, timeout=0.1)
-                    break
-                except queue.Full:
-                    continue
+            self._put(_END)
+
+    def _put(self, item: object) -> bool:
+        """Queue ``item``, waiting while the queue is full; False if stopped first."""
+        while not self._stop.is_set():
+            try:
+                self._queue.put(item, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
 
     def __iter__(self) -> Iterator[RecordedMessage]:
         while True:
