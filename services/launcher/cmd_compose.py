@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from services.launcher import docker
+from services.launcher.health import DEFAULT_CONNECT
 from services.launcher.main import connect_endpoints, describe
 from services.launcher.project import add_selection_arguments, load_plan
 from shared.errors import WingmanError
@@ -27,7 +28,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--connect",
         action="append",
         metavar="ENDPOINT",
-        help="Zenoh router the liveliness healthchecks ask (default tcp/127.0.0.1:7447)",
+        help=f"Zenoh router the liveliness healthchecks ask (default {DEFAULT_CONNECT})",
     )
     parser.add_argument(
         "--grace", type=float, default=5.0, metavar="SECONDS", help="stop_grace_period (default 5)"

@@ -16,17 +16,16 @@ import urllib.error
 import urllib.request
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Protocol
+from typing import Protocol
 
 from services.launcher.expand import HealthSpec
 from services.launcher.process import spawn
-
-if TYPE_CHECKING:
-    from shared.bus import Bus
+from shared.bus import DEFAULT_ENDPOINT, Bus, ZenohOptions
 
 log = logging.getLogger("wingman.launcher.health")
 
-DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
+#: The router liveliness probes ask when none is given: every process's default.
+DEFAULT_CONNECT = DEFAULT_ENDPOINT
 
 
 def http_ok(url: str, timeout: float) -> bool:
@@ -50,9 +49,6 @@ class LivelinessClient:
         self._warned = False
 
     def _open(self) -> Bus:
-        # Only a launcher with a liveliness check pays for importing zenoh.
-        from shared.bus import Bus, ZenohOptions
-
         return Bus(ZenohOptions(mode="client", connect=tuple(self.connect))).open()
 
     def bus(self) -> Bus | None:

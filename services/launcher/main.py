@@ -31,11 +31,10 @@ from services.launcher.output import LogRouter, colour_wanted
 from services.launcher.project import add_selection_arguments, load_plan, preflight
 from services.launcher.state import RunDir, state_root
 from services.launcher.supervisor import Supervisor, SupervisorOptions
+from shared.bus import ENV_CONNECT
 from shared.errors import WingmanError
 
 log = logging.getLogger("wingman.launcher")
-
-ENV_CONNECT = "WINGMAN_ZENOH_CONNECT"
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
