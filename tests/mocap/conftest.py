@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import socket
+import subprocess
 import threading
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -14,7 +15,7 @@ import pytest
 from shared.bus import Bus
 from shared.models.mocap import MocapStatus
 from shared.models.pose import BodyPose
-from tests.support.procs import free_port, running, wait_for, wingman_command
+from tests.support.procs import env_for_child, free_port, running, wait_for, wingman_command
 
 PYTHON_NATNET = ["-m", "services.sim.natnet"]
 
@@ -154,3 +155,20 @@ def arena(
                 yield Arena(fleet, command_port, data_port, poses, bus, tmp_path)
 
     yield start
+
+
+@pytest.fixture
+def replay_file(fleet_file: tuple[Path, int], zenoh_router: str) -> Callable[..., None]:
+    """``replay_file(PATH, *args)``: run ``wingman mocap --source replay PATH`` to its end."""
+    fleet, _ = fleet_file
+
+    def replay(path: Path, *args: str) -> None:
+        command = wingman_command(
+            "mocap", "--config", str(fleet), "--connect", zenoh_router, "--source", "replay"
+        )
+        result = subprocess.run(
+            [*command, str(path), *args], env=env_for_child(), capture_output=True, timeout=60
+        )
+        assert result.returncode == 0, result.stdout.decode() + result.stderr.decode()
+
+    return replay

@@ -162,10 +162,7 @@ def test_an_injected_jump_is_gated_then_trusted_again(arena) -> None:
         assert all(np.allclose(p.position, start, atol=MM) for p in got[:first_far])
 
 
-def test_tum_replay_gives_the_same_poses(
-    bus: Bus, zenoh_router: str, fleet_file, tmp_path: Path
-) -> None:
-    fleet, _ = fleet_file
+def test_tum_replay_gives_the_same_poses(bus: Bus, replay_file, tmp_path: Path) -> None:
     samples = []
     for i in range(60):
         t = 100.0 + i * 0.01
@@ -182,22 +179,7 @@ def test_tum_replay_gives_the_same_poses(
     write_tum(path, samples)
     got: list[BodyPose] = []
     bus.subscribe(bus.keys.body_pose("pointer"), BodyPose, got.append)
-    result = subprocess.run(
-        wingman_command(
-            "mocap",
-            "--config",
-            str(fleet),
-            "--connect",
-            zenoh_router,
-            "--source",
-            "replay",
-            str(path),
-        ),
-        env=env_for_child(),
-        capture_output=True,
-        timeout=60,
-    )
-    assert result.returncode == 0, result.stdout.decode() + result.stderr.decode()
+    replay_file(path)
     wait_for(lambda: len(got) >= len(samples), what="every replayed pose")
     replayed = got[: len(samples)]
     for s, p in zip(samples, replayed, strict=True):

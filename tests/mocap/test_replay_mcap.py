@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +12,7 @@ from shared.bus import Bus
 from shared.keys import Keys
 from shared.models import BodyPose, FlightCommand, MocapFrame
 from shared.recording import FlightRecorder
-from tests.support.procs import env_for_child, wait_for, wingman_command
+from tests.support.procs import wait_for
 
 pytestmark = pytest.mark.integration
 
@@ -68,30 +67,12 @@ def recording(tmp_path: Path) -> tuple[Path, dict[str, list[BodyPose]]]:
 
 
 def test_mcap_replay_republishes_the_recorded_poses_with_their_timing(
-    bus: Bus, zenoh_router: str, fleet_file, recording
+    bus: Bus, replay_file, recording
 ) -> None:
-    fleet, _ = fleet_file
     path, recorded = recording
     got: dict[str, list[BodyPose]] = {"d1": [], "d2": [], "pointer": []}
     bus.subscribe(bus.keys.body_pose("*"), BodyPose, lambda p: got[p.body].append(p))
-    result = subprocess.run(
-        wingman_command(
-            "mocap",
-            "--config",
-            str(fleet),
-            "--connect",
-            zenoh_router,
-            "--source",
-            "replay",
-            str(path),
-            "--speed",
-            str(SPEED),
-        ),
-        env=env_for_child(),
-        capture_output=True,
-        timeout=60,
-    )
-    assert result.returncode == 0, result.stdout.decode() + result.stderr.decode()
+    replay_file(path, "--speed", str(SPEED))
     wait_for(lambda: all(len(got[b]) >= FRAMES for b in got), what="a pose of every body per frame")
     for body in ("d1", "pointer"):
         replayed = got[body][:FRAMES]
