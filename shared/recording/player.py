@@ -6,8 +6,9 @@ never delays the ones after it. A thread reads ahead of the publisher (a bounded
 queue), so that opening the next chunk does not delay a message. Each payload is
 republished byte for byte on the key it was recorded on.
 
-``wingman replay`` is the command; :func:`replay_mocap` is what mocap ingestion
-calls to play back only the mocap keys of a recording.
+``wingman replay`` is the command; :func:`replay_mocap` plays back only the mocap
+keys of a recording. (``wingman mocap --source replay FILE.mcap`` instead reads
+the recorded poses and ingests them afresh: ``services/mocap/sources.py``.)
 """
 
 from __future__ import annotations
@@ -63,23 +64,22 @@ class _ReadAhead:
     def _run(self, source: Callable[[], Iterable[RecordedMessage]]) -> None:
         try:
             for message in source():
-                while not self._stop.is_set():
-                    try:
-                        self._queue.put(message, timeout=0.1)
-                        break
-                    except queue.Full:
-                        continue
-                if self._stop.is_set():
+                if not self._put(message):
                     return
         except BaseException as err:  # handed to the publishing thread
             self.error = err
         finally:
-            while not self._stop.is_set():
-                try:
-                    self._queue.put(_END, timeout=0.1)
-                    break
-                except queue.Full:
-                    continue
+            self._put(_END)
+
+    def _put(self, item: object) -> bool:
+        """Queue ``item``, waiting while the queue is full; False if stopped first."""
+        while not self._stop.is_set():
+            try:
+                self._queue.put(item, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
 
     def __iter__(self) -> Iterator[RecordedMessage]:
         while True:
