@@ -24,6 +24,7 @@ from shared.models import (
     FormationAssignment,
     FormationStatus,
     MocapFrame,
+    MocapStatus,
     PointerSet,
     SimTruth,
     Telemetry,
@@ -41,6 +42,7 @@ SCHEMA_NAME_PREFIX = "wingman."
 _KEY_MODELS: tuple[tuple[Callable[[Keys], str], type[BaseModel]], ...] = (
     (lambda k: k.body_pose("*"), BodyPose),
     (lambda k: k.mocap_frame(), MocapFrame),
+    (lambda k: k.mocap_status(), MocapStatus),
     (lambda k: k.command("*"), FlightCommand),
     (lambda k: k.telemetry("*"), Telemetry),
     (lambda k: k.formation_status("*"), FormationStatus),

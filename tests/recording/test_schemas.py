@@ -13,6 +13,7 @@ from shared.models import (
     FormationAssignment,
     FormationStatus,
     MocapFrame,
+    MocapStatus,
     PointerSet,
     SimTruth,
     Telemetry,
@@ -32,6 +33,7 @@ from shared.recording.schemas import (
         ("wingman/bodies/d1/pose", BodyPose),
         ("wingman/bodies/pointer/pose", BodyPose),
         ("wingman/mocap/frame", MocapFrame),
+        ("wingman/mocap/status", MocapStatus),
         ("wingman/drones/d3/cmd", FlightCommand),
         ("wingman/drones/d3/telemetry", Telemetry),
         ("wingman/drones/d3/formation/status", FormationStatus),
@@ -47,7 +49,6 @@ def test_every_key_of_the_key_space_has_its_model(key: str, model: type) -> None
 @pytest.mark.parametrize(
     "key",
     [
-        "wingman/mocap/status",
         "wingman/alive/record/host",
         "wingman/drones/d1/cmd/extra",
         "wingman/formations/d1/more",
