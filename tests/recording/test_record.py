@@ -21,6 +21,9 @@ from tests.support.procs import ROOT, env_for_child, running, wait_for, wingman_
 
 pytestmark = pytest.mark.integration
 
+#: A key of no Wingman model: recorded with no schema when its payload is JSON.
+OTHER_KEY = "wingman/lab/notes"
+
 
 def recorder(out: Path, endpoint: str, *extra: str) -> list[str]:
     return wingman_command("record", "-o", str(out), "--connect", endpoint, *extra)
@@ -58,8 +61,8 @@ def test_record_then_read_back(bus: Bus, zenoh_router: str, tmp_path: Path, samp
         wait_ready(bus, proc, log)
         for key, message in sent:
             bus.put(key, message)
-        bus.session.put(bus.keys.mocap_status(), b'{"rate_hz": 120.0}')
-        bus.session.put(bus.keys.mocap_status(), b"not json: skipped")
+        bus.session.put(OTHER_KEY, b'{"rate_hz": 120.0}')
+        bus.session.put(OTHER_KEY, b"not json: skipped")
         # The flush timer makes them readable within a second, while it still records.
         wait_for(lambda: len(recorded_so_far(out)) == len(sent) + 1, what="every message on disk")
         stop(proc, log)
@@ -69,11 +72,11 @@ def test_record_then_read_back(bus: Bus, zenoh_router: str, tmp_path: Path, samp
         assert summary is not None, "a clean stop writes the summary"
         assert summary.chunk_indexes, "and the chunk index"
         by_topic = {c.topic: c for c in summary.channels.values()}
-        assert set(by_topic) == {key for key, _ in sent} | {bus.keys.mocap_status()}
+        assert set(by_topic) == {key for key, _ in sent} | {OTHER_KEY}
         got: dict[str, list] = {}
         for schema, channel, message in reader.iter_messages():
             assert channel.message_encoding == "json"
-            if channel.topic == bus.keys.mocap_status():
+            if channel.topic == OTHER_KEY:
                 assert schema is None and channel.schema_id == 0
                 assert message.data == b'{"rate_hz": 120.0}'
                 continue

@@ -78,31 +78,31 @@ def test_our_reader_decodes_models_and_raw_json(tmp_path: Path, samples) -> None
     key, pose = samples(1)[0]
     with FlightRecorder(path) as rec:
         rec.write(key, pose.model_dump_json().encode(), T0)
-        rec.write("wingman/mocap/status", b'{"rate_hz": 120.0, "stamp_ns": 42}', T0 + 1)
-        rec.write("wingman/mocap/status", b'{"rate_hz": 119.0}', T0 + 2)
+        rec.write("wingman/lab/notes", b'{"rate_hz": 120.0, "stamp_ns": 42}', T0 + 1)
+        rec.write("wingman/lab/notes", b'{"rate_hz": 119.0}', T0 + 2)
     got = list(read_messages(path))
     assert [(m.key, m.log_time_ns, m.publish_time_ns) for m in got] == [
         (key, T0, pose.stamp_ns),
-        ("wingman/mocap/status", T0 + 1, 42),
-        ("wingman/mocap/status", T0 + 2, T0 + 2),
+        ("wingman/lab/notes", T0 + 1, 42),
+        ("wingman/lab/notes", T0 + 2, T0 + 2),
     ]
     assert got[0].message == pose and got[0].is_model
     assert got[1].message == {"rate_hz": 120.0, "stamp_ns": 42} and not got[1].is_model
     with Recording(path) as recording:
         assert recording.complete
-        assert recording.channels() == {key: "wingman.BodyPose", "wingman/mocap/status": ""}
-        assert [m.key for m in recording.messages(["**/mocap/**"])] == ["wingman/mocap/status"] * 2
+        assert recording.channels() == {key: "wingman.BodyPose", "wingman/lab/notes": ""}
+        assert [m.key for m in recording.messages(["**/lab/**"])] == ["wingman/lab/notes"] * 2
 
 
 def test_payloads_that_are_not_json_are_skipped_and_counted(tmp_path: Path) -> None:
     path = tmp_path / "run.mcap"
     with FlightRecorder(path) as rec:
-        assert not rec.write("wingman/mocap/status", b"\xff\xfe binary", T0)
+        assert not rec.write("wingman/lab/notes", b"\xff\xfe binary", T0)
         assert not rec.write("wingman/drones/d1/cmd", b"not json", T0)
         assert not rec.write("wingman/drones/d1/cmd", b'{"x": NaN}', T0)
         # JSON, but not a FlightCommand: kept as it was, stamped with log time.
         assert rec.write("wingman/drones/d1/cmd", b'{"seq": -1, "stamp_ns": 5}', T0 + 7)
-    assert rec.stats.skipped == Counter({"wingman/drones/d1/cmd": 2, "wingman/mocap/status": 1})
+    assert rec.stats.skipped == Counter({"wingman/drones/d1/cmd": 2, "wingman/lab/notes": 1})
     assert rec.stats.invalid == Counter({"wingman/drones/d1/cmd": 1})
     (only,) = read_messages(path)
     assert only.publish_time_ns == T0 + 7 and only.message == {"seq": -1, "stamp_ns": 5}
