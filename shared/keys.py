@@ -51,6 +51,14 @@ class Keys:
         """Where the simulated pointer is moved live (``PointerSet``), to the simulator."""
         return f"{self.prefix}/sim/pointer/set"
 
+    def sim_events(self) -> str:
+        """Transitions inside the simulator (``SimEvent``): PCMD flags, occlusions."""
+        return f"{self.prefix}/sim/events"
+
+    def sim_occlude(self) -> str:
+        """Lose a simulated body from the mocap now (``SimOcclude``), to the simulator."""
+        return f"{self.prefix}/sim/occlude"
+
     def alive(self, role: str = "*", ident: str = "*") -> str:
         """A liveliness token per process."""
         return f"{self.prefix}/alive/{role}/{ident}"

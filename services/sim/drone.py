@@ -31,6 +31,7 @@ import contextlib
 import logging
 import math
 import socket
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
 
@@ -158,6 +159,9 @@ class SimDrone:
         self._takeoff_t = 0.0
         self._next_navdata_t = 0.0
         self._t = 0.0
+        #: on_pcmd(drone id, progressive, simulated time s): called when an executed
+        #: PCMD's progressive flag differs from the last one's (and for the first).
+        self.on_pcmd: Callable[[str, bool, float], None] | None = None
 
     # ------------------------------------------------------------------ sockets
 
@@ -220,6 +224,7 @@ class SimDrone:
 
     def handle_at(self, data: bytes, t: float) -> None:
         """Execute one AT datagram received at time ``t`` s."""
+        self._t = t
         self.stats.at_datagrams += 1
         commands, errors = decode_datagram_lenient(data)
         self.stats.bad_commands += len(errors)
@@ -246,7 +251,9 @@ class SimDrone:
                 self._toggle_emergency()
             self._ref_emergency = command.emergency
         elif isinstance(command, Pcmd | PcmdMag):
-            self._pcmd = command
+            before, self._pcmd = self._pcmd, command
+            if (before is None or before.progressive != command.progressive) and self.on_pcmd:
+                self.on_pcmd(self.id, command.progressive, self._t)
             if command.progressive:
                 self.stats.progressive_pcmds += 1
             else:

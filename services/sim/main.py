@@ -13,7 +13,14 @@ every body at ``sim.rate_hz`` and:
   with ``--live`` (or ``--pointer zenoh``) puts a non-drone body where a
   ``PointerSet`` on ``{prefix}/sim/pointer/set`` says;
 * publishes the ground truth of every body on ``{prefix}/sim/truth`` at
-  ``sim.truth_rate_hz``.
+  ``sim.truth_rate_hz``;
+* loses bodies from the mocap: ``--occlude BODY@Ts+Ds`` (from the start), and
+  with ``--live`` a ``SimOcclude`` on ``{prefix}/sim/occlude`` (from now);
+* publishes a ``SimEvent`` on ``{prefix}/sim/events`` whenever a drone's
+  firmware executes a PCMD whose progressive flag changed (``pcmd_move``,
+  ``pcmd_hover``) and whenever a body is lost from or back in the frames
+  (``occluded``, ``visible``), each stamped in this process, so that the time
+  from an occlusion to the drone's first hover PCMD is measured on one clock.
 
 Liveliness: ``sim/main``.
 """
@@ -29,11 +36,17 @@ import time
 
 from services.sim.arena import Arena, Pose, still
 from services.sim.dynamics import quaternion_from_euler
-from services.sim.natnet import natnet_options_from_fleet, serve_arena
+from services.sim.natnet import (
+    NatNetServer,
+    natnet_options_from_fleet,
+    parse_occlusion,
+    serve_arena,
+)
 from services.sim.pointer import POINTER_HELP, parse_pointer_script, pointer_body
 from shared.bus import Bus, add_zenoh_arguments, zenoh_options
-from shared.fleet import add_fleet_argument, load_fleet
+from shared.fleet import Fleet, add_fleet_argument, load_fleet
 from shared.models.pointer import PointerSet
+from shared.models.sim_events import SimEvent, SimEventKind, SimOcclude
 
 log = logging.getLogger("wingman.sim")
 
@@ -55,7 +68,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--live",
         action="store_true",
-        help="put non-drone bodies where PointerSet messages on {prefix}/sim/pointer/set say",
+        help="put non-drone bodies where PointerSet messages on {prefix}/sim/pointer/set say, "
+        "and lose bodies from the mocap as SimOcclude messages on {prefix}/sim/occlude say",
     )
     natnet = parser.add_argument_group("natnet (the arena served as OptiTrack Motive)")
     natnet.add_argument("--no-natnet", action="store_true", help="do not serve NatNet")
@@ -66,6 +80,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="command port (default: mocap.options.port_command, or 1510)",
     )
     natnet.add_argument("--natnet-data-port", type=int, help="data port (default 1511)")
+    natnet.add_argument(
+        "--occlude",
+        action="append",
+        default=[],
+        type=parse_occlusion,
+        metavar="BODY@Ts+Ds",
+        help="lose BODY T s after start for D s, e.g. d2@10s+1.5s (':missing' drops it from "
+        "frames rather than flag it untracked); repeatable",
+    )
     add_zenoh_arguments(parser)
 
 
@@ -84,6 +107,56 @@ class LivePoses:
             return
         pose = Pose(message.position, quaternion_from_euler(0.0, 0.0, message.yaw))
         self.arena.set_motion(message.body, still(pose))
+
+
+class Events:
+    """Publishes ``SimEvent`` messages (and logs them), from any thread."""
+
+    def __init__(self, publisher: object, fleet: Fleet) -> None:
+        self.publisher = publisher
+        members = list(fleet.drones) + list(fleet.bodies)
+        self._ids = {m.mocap_name: m.id for m in members}
+        self.failed = 0
+
+    def emit(self, body: str, kind: SimEventKind, sim_time_s: float) -> None:
+        event = SimEvent(stamp_ns=time.time_ns(), body=body, kind=kind, sim_time_s=sim_time_s)
+        log.debug("%s %s at %.3f s", body, kind, sim_time_s)
+        try:
+            self.publisher.put(event)  # type: ignore[attr-defined]
+        except Exception:
+            self.failed += 1
+            if self.failed == 1:
+                log.exception("cannot publish a sim event")
+
+    def pcmd(self, drone: str, progressive: bool, t_s: float) -> None:
+        """A drone's firmware executed a PCMD whose flag changed."""
+        self.emit(drone, "pcmd_move" if progressive else "pcmd_hover", t_s)
+
+    def occlusion(self, name: str, lost: bool, t_s: float) -> None:
+        """The NatNet server lost (or found again) rigid body ``name``."""
+        self.emit(self._ids.get(name, name), "occluded" if lost else "visible", t_s)
+
+
+class LiveOcclusions:
+    """``SimOcclude`` messages applied to the NatNet server."""
+
+    def __init__(self, server: NatNetServer, fleet: Fleet) -> None:
+        self.server = server
+        members = list(fleet.drones) + list(fleet.bodies)
+        self._names = {m.id: m.mocap_name for m in members}
+        self.ignored = 0
+
+    def __call__(self, message: SimOcclude) -> None:
+        name = self._names.get(message.body, message.body)
+        try:
+            occ = self.server.occlude(name, message.duration_s, message.mode)
+        except ValueError as err:
+            self.ignored += 1
+            log.warning("SimOcclude ignored: %s", err)
+            return
+        log.info(
+            "occluding %s (%s) for %.2f s from %.3f s", name, occ.mode, occ.duration_s, occ.start_s
+        )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -110,6 +183,9 @@ def run(args: argparse.Namespace) -> int:
     try:
         with contextlib.ExitStack() as stack:
             bus = stack.enter_context(Bus(zenoh_options(args, fleet.zenoh)))
+            events = Events(bus.publisher(bus.keys.sim_events()), fleet)
+            for drone in arena.drones.values():
+                drone.on_pcmd = events.pcmd
             if live:
                 bus.subscribe(bus.keys.sim_pointer_set(), PointerSet, LivePoses(arena))
             if not args.no_natnet:
@@ -118,13 +194,19 @@ def run(args: argparse.Namespace) -> int:
                     address=args.natnet_host,
                     command_port=args.natnet_command_port,
                     data_port=args.natnet_data_port,
+                    occlusions=tuple(args.occlude) or None,
                 )
                 try:
-                    server = serve_arena(fleet, arena.poses, options)
+                    server = serve_arena(fleet, arena.poses, options, on_occlusion=events.occlusion)
                 except OSError as err:
                     log.error("cannot serve NatNet on %s: %s", options.address, err)
                     return 1
+                except ValueError as err:
+                    log.error("%s", err)
+                    return 2
                 stack.callback(server.stop)
+                if live:
+                    bus.subscribe(bus.keys.sim_occlude(), SimOcclude, LiveOcclusions(server, fleet))
             truth = bus.publisher(bus.keys.sim_truth())
             arena.start()
             stack.callback(arena.stop)

@@ -81,6 +81,8 @@ Transport = Literal["unicast", "multicast"]
 #: A body's pose in the world frame: position (3,) m, quaternion (x, y, z, w).
 Pose = tuple[npt.ArrayLike, npt.ArrayLike]
 PoseSource = Callable[[], Mapping[str, Pose]]
+#: on_occlusion(body, lost, server time s): a body is lost (True) or seen again (False).
+OcclusionCallback = Callable[[str, bool, float], None]
 
 
 # ---------------------------------------------------------------- axes
@@ -308,6 +310,7 @@ class NatNetServer:
         options: NatNetOptions | None = None,
         *,
         clock: Callable[[], float] = time.monotonic,
+        on_occlusion: OcclusionCallback | None = None,
     ) -> None:
         self.options = options or NatNetOptions()
         if len(set(bodies)) != len(bodies):
@@ -328,6 +331,9 @@ class NatNetServer:
         self._t0 = 0.0
         self._t0_ns = 0
         self._last_frame: bytes | None = None
+        self._live_occlusions: tuple[Occlusion, ...] = ()
+        self._lost: frozenset[str] = frozenset()
+        self.on_occlusion = on_occlusion
         self.stats = _Stats()
 
     # -- lifecycle
@@ -392,6 +398,27 @@ class NatNetServer:
     def elapsed(self) -> float:
         """Seconds since :meth:`start` on the server's clock."""
         return self._clock() - self._t0
+
+    def occlude(
+        self, name: str, duration_s: float, mode: Literal["untracked", "missing"] = "untracked"
+    ) -> Occlusion:
+        """Lose rigid body ``name`` from now (the next frame) for ``duration_s`` s.
+
+        Raises:
+            ValueError: ``name`` is not served, or the duration is not positive.
+        """
+        if name not in self._ids:
+            raise ValueError(f"no rigid body '{name}' is served (known: {sorted(self._ids)})")
+        if not duration_s > 0:
+            raise ValueError(f"an occlusion needs a positive duration, got {duration_s}")
+        now = self.elapsed()
+        occlusion = Occlusion(name, now, float(duration_s), mode)
+        # One reference swap: the streaming thread reads the tuple without a lock.
+        self._live_occlusions = (
+            *(o for o in self._live_occlusions if o.start_s + o.duration_s > now),
+            occlusion,
+        )
+        return occlusion
 
     # -- command port
 
@@ -459,7 +486,11 @@ class NatNetServer:
         o = self.options
         exposure = self._ticks()
         poses = self._pose_source()
-        lost = {occ.body: occ.mode for occ in o.occlusions if occ.active(t_s)}
+        lost = {
+            occ.body: occ.mode for occ in (*o.occlusions, *self._live_occlusions) if occ.active(t_s)
+        }
+        if lost.keys() != self._lost:
+            self._report_occlusions(frozenset(lost), t_s)
         streamed: list[StreamedBody] = []
         for ident, name in self.bodies:
             pose = poses.get(name)
@@ -489,6 +520,19 @@ class NatNetServer:
             received,
             received + int(o.latency_ms * 1e6),
         )
+
+    def _report_occlusions(self, lost: frozenset[str], t_s: float) -> None:
+        """Call ``on_occlusion`` for each body lost or seen again in this frame."""
+        before, self._lost = self._lost, lost
+        callback = self.on_occlusion
+        for name in sorted(lost - before):
+            log.info("%s occluded at %.3f s", name, t_s)
+            if callback is not None:
+                callback(name, True, t_s)
+        for name in sorted(before - lost):
+            log.info("%s visible again at %.3f s", name, t_s)
+            if callback is not None:
+                callback(name, False, t_s)
 
     def _send(self, packet: bytes) -> None:
         assert self._out is not None
@@ -561,12 +605,17 @@ def natnet_options_from_fleet(fleet: object, **overrides: object) -> NatNetOptio
 
 
 def serve_arena(
-    fleet: object, pose_source: PoseSource, options: NatNetOptions | None = None
+    fleet: object,
+    pose_source: PoseSource,
+    options: NatNetOptions | None = None,
+    *,
+    on_occlusion: OcclusionCallback | None = None,
 ) -> NatNetServer:
     """Start serving every body of ``fleet`` (drones, then other bodies) over NatNet.
 
     ``pose_source`` is keyed by body id (``d1``, ``pointer``); it is served under
-    each body's mocap rigid-body name. Occlusions may name ids or rigid-body names.
+    each body's mocap rigid-body name. Occlusions may name ids or rigid-body names;
+    ``on_occlusion`` gets rigid-body names.
     The caller owns the returned, started server and must :meth:`~NatNetServer.stop` it.
     """
     members = list(fleet.drones) + list(fleet.bodies)  # type: ignore[attr-defined]
@@ -584,7 +633,9 @@ def serve_arena(
     def by_name() -> dict[str, Pose]:
         return {names[k]: v for k, v in pose_source().items() if k in names}
 
-    server = NatNetServer([names[m.id] for m in members], by_name, options)
+    server = NatNetServer(
+        [names[m.id] for m in members], by_name, options, on_occlusion=on_occlusion
+    )
     server.start()
     return server
 
