@@ -15,7 +15,7 @@ import math
 import sys
 
 from bench.offline import line, paper_spec, paper_start, run, still
-from bench.plant import PlantParams
+from shared.fleet import SimDynamicsConfig
 
 NOISE = {"noise_m": 0.0005, "jitter_ms": 0.5}
 
@@ -55,15 +55,23 @@ def trials(seeds: range = range(5)) -> list[str]:
 def model_error() -> list[str]:
     rows = []
     cases = {
-        "dead time 130 ms": PlantParams(dead_time_s=0.13),
-        "tilt 0.18 rad, drag 1.4 s": PlantParams(tilt_per_unit_rad=0.18, drag_tau_s=1.4),
-        "tilt 0.24 rad, drag 2.2 s": PlantParams(tilt_per_unit_rad=0.24, drag_tau_s=2.2),
-        "move bias 0.1 m/s²": PlantParams(move_bias_mps2=(0.1, -0.1)),
+        "dead time 130 ms": ({"dead_time_ms": 130.0}, (0.0, 0.0)),
+        "tilt 0.18 rad, drag 1.4 s": ({"euler_angle_max_rad": 0.18, "drag_tau_s": 1.4}, (0, 0)),
+        "tilt 0.24 rad, drag 2.2 s": ({"euler_angle_max_rad": 0.24, "drag_tau_s": 2.2}, (0, 0)),
+        "move bias 0.1 m/s²": ({}, (0.1, -0.1)),
     }
-    for name, plant in cases.items():
+    for name, (changes, bias) in cases.items():
         cells = []
+        dynamics = SimDynamicsConfig(**changes)
         for which in ("approach", "away"):
-            (s,) = run([paper_spec("default")], [paper_start(which)], still(), 10.0, plant=plant)
+            (s,) = run(
+                [paper_spec("default")],
+                [paper_start(which)],
+                still(),
+                10.0,
+                dynamics=dynamics,
+                move_bias_mps2=bias,
+            )
             cells.append(f"{_fmt(s.trace.converged_at())}, {s.trace.overshoot():.3f} m")
         rows.append(f"| {name} | {cells[0]} | {cells[1]} |")
     return rows

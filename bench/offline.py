@@ -1,11 +1,15 @@
-"""Closed-loop runs without processes: mocap sampling, the controller's tracker, a plant.
+"""Closed-loop runs without processes: mocap sampling, the controller's tracker, the sim's airframe.
 
 Each run samples the truth at the mocap rate into :class:`BodyPose` messages
 (optionally with position noise and stamp jitter), feeds them to the same
 :class:`~services.controller.tracker.FormationTracker` the service uses, at
-most ``control_hz`` times a second, and flies the command on the plant (move,
-or hover when converged). Metrics are taken from the truth, never from the
-noisy poses. Deterministic for a given seed.
+most ``control_hz`` times a second, and flies the command on the simulator's
+own airframe model (:class:`services.sim.dynamics.Airframe`, stepped in
+process at the simulator's 200 Hz): ``u`` goes through the gateway's mapping
+(:func:`services.gateway.commands.pcmd_from_u`) and the AT codec (float32 on
+the wire) to the PCMD the simulated firmware flies, move or hover. Metrics
+are taken from the truth, never from the noisy poses. Deterministic for a
+given seed.
 """
 
 from __future__ import annotations
@@ -19,10 +23,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from bench.plant import Plant, PlantParams
 from services.controller.pacing import Pacer
 from services.controller.tracker import FormationTracker
-from shared.fleet import ControlConfig
+from services.gateway.commands import pcmd_from_u
+from services.sim.dynamics import Airframe, AirframeState, Setpoint
+from shared.ardrone import Pcmd, decode_command
+from shared.fleet import ControlConfig, SimDynamicsConfig
 from shared.geometry import FormationShape, formation_error, segment_from_pose
 from shared.laws.protocol import ControlLaw
 from shared.models import BodyPose, FormationSpec
@@ -116,11 +122,94 @@ class Trace:
         return sum(1 for a, b in itertools.pairwise(self.hover) if a != b)
 
 
+#: The simulator's physics step, s (``sim.rate_hz`` = 200).
+SIM_STEP_S = 0.005
+#: The setpoint of a hovering drone (PCMD flag 0).
+HOVER = Setpoint(motors=True)
+
+
+class SimPlant:
+    """One simulated AR.Drone airframe, airborne from the start, flown by ``u``.
+
+    The airframe is the simulator's (:mod:`services.sim.dynamics`); a command
+    reaches it as the firmware would fly it: ``u`` mapped to a PCMD by the
+    gateway's :func:`~services.gateway.commands.pcmd_from_u`, encoded and
+    decoded by the AT codec (so its values are the float32 the wire carries),
+    then flown as a progressive setpoint; hover is PCMD flag 0. The command in
+    force is repeated every physics step, as the firmware holds its last PCMD.
+
+    Args:
+        position: start position, m, world (in the air; the floor is z = 0).
+        yaw: start yaw, rad, CCW from world +x.
+        params: the airframe's parameters (default: the simulator's).
+        rng: its random source (hover drift, velocity noise).
+        move_bias_mps2: not in the simulator (zero by default): a constant
+            world-frame acceleration while flying a move, to test a law
+            against small-command drift.
+    """
+
+    def __init__(
+        self,
+        position: tuple[float, float, float],
+        yaw: float,
+        params: SimDynamicsConfig | None,
+        rng: np.random.Generator,
+        move_bias_mps2: tuple[float, float] = (0.0, 0.0),
+    ) -> None:
+        self.airframe = Airframe(params or SimDynamicsConfig(), rng, (0.0, 0.0, 0.0), yaw)
+        self.move_bias_mps2 = move_bias_mps2
+        self._setpoint = HOVER
+        # Airborne and hovering: the hover setpoint already through the dead time.
+        start = tuple(float(v) for v in position)
+        while True:
+            self.airframe.state.position = start  # type: ignore[assignment]
+            self.airframe.state.velocity = (0.0, 0.0, 0.0)
+            if self.airframe.applied == HOVER:
+                break
+            self.airframe.step(SIM_STEP_S, HOVER)
+        self.time_s = 0.0
+
+    @property
+    def state(self) -> AirframeState:
+        """The true state (position, velocity, yaw, ...)."""
+        return self.airframe.state
+
+    @property
+    def hovering(self) -> bool:
+        """Whether the command in force is hover (PCMD flag 0)."""
+        return not self._setpoint.progressive
+
+    def send(self, mode: str, u: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)) -> None:
+        """Send a command now: 'move' flies ``u`` (an all-zero ``u`` hovers), 'hover' hovers."""
+        if mode not in ("move", "hover"):
+            raise ValueError(f"the plant flies 'move' or 'hover', not {mode!r}")
+        pcmd = pcmd_from_u(u) if mode == "move" else Pcmd.hover()
+        _, wire = decode_command(pcmd.encode(1))
+        assert isinstance(wire, Pcmd)
+        self._setpoint = (
+            Setpoint(True, True, wire.roll, wire.pitch, wire.gaz, wire.yaw)
+            if wire.progressive
+            else HOVER
+        )
+
+    def step(self, dt: float) -> None:
+        """Advance by ``dt`` s in physics steps of :data:`SIM_STEP_S`."""
+        n = max(1, round(dt / SIM_STEP_S))
+        h = dt / n
+        bx, by = self.move_bias_mps2
+        for _ in range(n):
+            self.airframe.step(h, self._setpoint)
+            if (bx or by) and self.airframe.applied.progressive:
+                vx, vy, vz = self.airframe.state.velocity
+                self.airframe.state.velocity = (vx + bx * h, vy + by * h, vz)
+        self.time_s += dt
+
+
 @dataclass
 class Slave:
     """One simulated slave in a run."""
 
-    plant: Plant
+    plant: SimPlant
     tracker: FormationTracker
     master: int | None
     """Index of its master among the slaves, or None for the pointer."""
@@ -165,7 +254,8 @@ def run(
     jitter_ms: float = 0.0,
     seed: int = 0,
     pointer_span_m: float = 0.5,
-    plant: PlantParams | None = None,
+    dynamics: SimDynamicsConfig | None = None,
+    move_bias_mps2: tuple[float, float] = (0.0, 0.0),
 ) -> list[Slave]:
     """Fly a chain: slave 0 follows the pointer on ``path``, slave k follows slave k-1.
 
@@ -180,8 +270,12 @@ def run(
         control_hz: at most this many commands a second (default: control's rate).
         noise_m: σ of the Gaussian noise on every marker coordinate, m.
         jitter_ms: σ of the Gaussian jitter on each pose's stamp, ms.
-        seed: seeds the noise, the jitter and the plants' hover drift.
-        plant: the plants' model (default: the simulator's).
+        seed: seeds the noise, the jitter and the airframes' drift and noise
+            (slave ``k`` draws from ``numpy.random.default_rng([seed, k])``, as
+            the simulator's drone ``k`` does).
+        dynamics: the airframes' parameters (default: the simulator's).
+        move_bias_mps2: a world-frame acceleration added while moving (not in
+            the simulator: a model error to test against).
 
     Returns:
         The slaves, each with its truth trace.
@@ -192,9 +286,8 @@ def run(
     slaves: list[Slave] = []
     for k, (spec, (pos, yaw)) in enumerate(zip(specs, starts, strict=True)):
         tracker = FormationTracker(spec, control, "+y", law=laws[k] if laws else None)
-        slaves.append(
-            Slave(Plant(pos, yaw, plant, seed=seed * 131 + k), tracker, None if k == 0 else k - 1)
-        )
+        plant = SimPlant(pos, yaw, dynamics, np.random.default_rng([seed, k]), move_bias_mps2)
+        slaves.append(Slave(plant, tracker, None if k == 0 else k - 1))
     frame_dt = 1.0 / mocap_hz
     pacers = [Pacer(rate) for _ in slaves]
     hovering = [True] * len(slaves)
