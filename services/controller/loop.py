@@ -13,8 +13,10 @@ Publications: ``wingman/drones/{id}/cmd`` (``FlightCommand``, source
 ``controller``) and ``wingman/drones/{id}/formation/status``.
 
 A command is computed in the pose callback itself, the moment both the own and
-the master pose of a new mocap frame are in, at most ``control_rate_hz`` times
-a second (:class:`~.pacing.Pacer`); it carries that frame's ``frame_seq``. A
+the master pose of a new mocap frame are in (the second of the two to arrive),
+at most ``control_rate_hz`` times a second (:class:`~.pacing.Pacer`); it
+carries that frame's ``frame_seq``. Poses of two different frames are never
+paired. A
 20 ms timer evaluates the failsafes when poses stop coming, keeps hover and
 land commands going at the control rate and publishes the status at least
 every 200 ms. With no assignment the controller is idle and sends no command.
@@ -33,7 +35,13 @@ import numpy as np
 from services.controller.assignment import AssignmentStore
 from services.controller.guards import GuardModel, geofence_breach, separation_conflict
 from services.controller.pacing import Pacer
-from services.controller.safety import DroneView, PoseWatch, SafetyMonitor, Verdict
+from services.controller.safety import (
+    FRAME_RESTART,
+    DroneView,
+    PoseWatch,
+    SafetyMonitor,
+    Verdict,
+)
 from services.controller.tracker import FormationTracker, TrackResult
 from shared.bus import Bus
 from shared.errors import GeometryError
@@ -288,13 +296,14 @@ class Controller:
         if own is None or master is None:
             return
         own_pose, master_pose = own[0], master[0]
-        pair = min(own_pose.frame_seq, master_pose.frame_seq)
-        if pair == self._computed_frame:
-            return
+        frame_seq = own_pose.frame_seq
+        if master_pose.frame_seq != frame_seq:
+            return  # the other pose of this frame is still on its way
+        if 0 <= self._computed_frame - frame_seq < FRAME_RESTART:
+            return  # this frame (or a later one) has had its command
         if not self._pacer.ready(now):
             return
-        self._computed_frame = pair
-        frame_seq = max(own_pose.frame_seq, master_pose.frame_seq)
+        self._computed_frame = frame_seq
         try:
             result = tracker.step(own_pose, master_pose)
             u = _finite_u(result.u)
