@@ -1,23 +1,58 @@
-"""Convergence of the control laws on the simulator's airframe model, offline.
+"""Convergence of the control laws: offline on the simulator's airframe, and through real processes.
 
-``python -m bench.convergence`` flies, for the ``paper`` and the ``default``
-law: the paper's two trials (|T| = 1.0 m with the master come closer, 1.5 m
-with it gone away; Lp = Lq = 0.5 m, L = 2.0 m, Δ = 0.1 m, δ = 3°, the slave
-10° off in yaw and 0.1 m in height), a master moving at 0.5 m/s, and a chain of
-five slaves behind a master swinging at up to 0.5 m/s. Mocap at 100 Hz with
-0.5 mm of marker noise and 0.5 ms of stamp jitter; commands at the fleet's
-control rate (30 Hz). Every number comes from the plant's truth.
+    python -m bench.convergence [--offline] [--closed-loop] [--runs 3] [--seeds 5] [--write]
+
+(both parts unless one is named). For the ``paper`` and the ``default`` law:
+
+* **offline** (``bench/offline.py``): the simulator's own airframe model
+  (``services/sim/dynamics.py``) stepped in process, flown through the
+  gateway's mapping and the AT codec: the paper's two trials (|T| = 1.0 m with
+  the master come closer, 1.5 m with it gone away; Lp = Lq = 0.5 m, L = 2.0 m,
+  Δ = 0.1 m, δ = 3°, the slave 10° off in yaw and 0.1 m in height), the
+  default law against plants that are not its model, a master moving at
+  0.5 m/s, and a chain of five behind a swinging master. Mocap at 100 Hz with
+  0.5 mm of marker noise and 0.5 ms of stamp jitter; commands at 30 Hz.
+* **closed loop** (``tests/support/paper_trials.py``): the same two trials
+  flown by every real process (``wingman sim``, ``wingman mocap`` over NatNet,
+  a gateway and a controller per drone, one router), both laws at once in one
+  world, ``--runs`` times with different simulator seeds; the slaves take off,
+  hover, and are assigned their formation at t = 0.
+
+Every number comes from the truth (the plant's, or ``wingman/sim/truth``),
+never from the poses the laws see. ``--write`` puts the sections in
+``docs/benchmarks.md``.
 """
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
 
-from bench.offline import line, paper_spec, paper_start, run, still
-from shared.fleet import SimDynamicsConfig
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from bench._report import machine, write_section  # noqa: E402
+from bench.offline import Trace, line, paper_spec, paper_start, run, still  # noqa: E402
+from services.report.metrics import ErrorSeries, Tolerances, compute_metrics  # noqa: E402
+from services.report.reference import PAPER_REFERENCES  # noqa: E402
+from shared.fleet import SimDynamicsConfig  # noqa: E402
 
 NOISE = {"noise_m": 0.0005, "jitter_ms": 0.5}
+OFFLINE = "## Convergence (offline, the simulator's airframe model)"
+CLOSED = "## Convergence (closed loop, real processes)"
+TOL = Tolerances(0.1, 3.0)
+#: Run length after the assignment, s.
+RUN_S = 20.0
+TRIALS = ("approach", "away")
+#: The paper's reference per trial (Sec. III).
+PAPER = {"approach": PAPER_REFERENCES["fig4"], "away": PAPER_REFERENCES["fig5"]}
 
 
 def _sine(speed: float = 0.5, period_s: float = 8.0):
@@ -30,25 +65,114 @@ def _fmt(x: float | None, unit: str = "s") -> str:
     return "never" if x is None else f"{x:.2f} {unit}"
 
 
-def trials(seeds: range = range(5)) -> list[str]:
+# ------------------------------------------------------------------ one trial's numbers
+
+
+@dataclass(frozen=True)
+class TrialNumbers:
+    """One slave's run, on the truth.
+
+    Attributes:
+        initial_m: |T| at t = 0, m.
+        reached_s: first time |T| ≤ Δ and |θ| ≤ δ (the paper's stop condition), s.
+        translation_s: first time |T| ≤ Δ, s.
+        yaw_s: first time |θ| ≤ δ, s.
+        settled_s: in band from then to the end of the run, s (None: not by the end).
+        overshoot_m: farthest past the goal along the initial error, until 1 s after
+            the law first hovers, m.
+        steady_m: mean |T| over the last 2 s, m.
+    """
+
+    initial_m: float
+    reached_s: float | None
+    translation_s: float | None
+    yaw_s: float | None
+    settled_s: float | None
+    overshoot_m: float
+    steady_m: float
+
+
+def numbers(trace: Trace) -> TrialNumbers:
+    """The numbers of one slave's trace (times since the assignment)."""
+    t = np.asarray(trace.t)
+    d = np.asarray(trace.distance)
+    th = np.abs(np.asarray(trace.theta))
+
+    def first(ok: np.ndarray) -> float | None:
+        idx = np.flatnonzero(ok)
+        return float(t[idx[0]]) if idx.size else None
+
+    in_t, in_y = d <= TOL.position_m, th <= TOL.yaw_rad
+    series = ErrorSeries.of(t, d, np.asarray(trace.theta), np.asarray(trace.translation))
+    m = compute_metrics(series, TOL, steady_window_s=2.0)
+    return TrialNumbers(
+        initial_m=float(d[0]),
+        reached_s=first(in_t & in_y),
+        translation_s=first(in_t),
+        yaw_s=first(in_y),
+        settled_s=m.time_to_converge_s,
+        overshoot_m=trace.overshoot(),
+        steady_m=float(m.steady_error_mean_m or 0.0),
+    )
+
+
+def _spread(values: Sequence[float | None], unit: str, digits: int = 2) -> str:
+    """Median (worst) of several runs; a None is 'never' and the worst."""
+    ok = sorted(v for v in values if v is not None)
+    if not ok:
+        return "never"
+    median = ok[len(ok) // 2]
+    worst = "never" if len(ok) < len(values) else f"{ok[-1]:.{digits}f}"
+    if len(values) == 1:
+        return f"{median:.{digits}f} {unit}"
+    return f"{median:.{digits}f} ({worst}) {unit}"
+
+
+def _paper(which: str) -> str:
+    ref = PAPER[which]
+    if ref.time_to_converge_s is not None:
+        return f"{ref.time_to_converge_s:g} s"
+    return f"{ref.translation_converge_s:g} s / {ref.yaw_converge_s:g} s"
+
+
+TRIAL_HEADER = [
+    "| law | trial | \\|T\\| at 0 | reached Δ and δ | \\|T\\| ≤ Δ | \\|θ\\| ≤ δ | settled "
+    "| overshoot | steady \\|T\\| | paper |",
+    "|---|---|---|---|---|---|---|---|---|---|",
+]
+
+
+def _range(values: Sequence[float], unit: str) -> str:
+    lo, hi = min(values), max(values)
+    return f"{lo:.2f} {unit}" if hi - lo < 0.005 else f"{lo:.2f}–{hi:.2f} {unit}"
+
+
+def trial_row(law: str, which: str, runs: Sequence[TrialNumbers]) -> str:
+    return (
+        f"| {law} | {which} | {_range([r.initial_m for r in runs], 'm')} "
+        f"| {_spread([r.reached_s for r in runs], 's')} "
+        f"| {_spread([r.translation_s for r in runs], 's')} "
+        f"| {_spread([r.yaw_s for r in runs], 's')} "
+        f"| {_spread([r.settled_s for r in runs], 's')} "
+        f"| {_spread([r.overshoot_m for r in runs], 'm', 3)} "
+        f"| {_spread([r.steady_m for r in runs], 'm', 3)} | {_paper(which)} |"
+    )
+
+
+# ------------------------------------------------------------------ offline
+
+
+def offline_trials(seeds: range) -> list[str]:
     rows = []
     for law in ("paper", "default"):
-        for which in ("approach", "away"):
-            times: list[float | None] = []
-            overs: list[float] = []
+        for which in TRIALS:
+            runs = []
             for seed in seeds:
                 (s,) = run(
-                    [paper_spec(law)], [paper_start(which)], still(), 12.0, seed=seed, **NOISE
+                    [paper_spec(law)], [paper_start(which)], still(), RUN_S, seed=seed, **NOISE
                 )
-                times.append(s.trace.converged_at())
-                overs.append(s.trace.overshoot())
-            worst = None if any(t is None for t in times) else max(times)  # type: ignore[type-var]
-            ok = [t for t in times if t is not None]
-            median = sorted(ok)[len(ok) // 2] if ok else None
-            rows.append(
-                f"| {law} | {which} (\\|T\\| = {1.0 if which == 'approach' else 1.5} m) | "
-                f"{_fmt(median)} | {_fmt(worst)} | {max(overs):.3f} m |"
-            )
+                runs.append(numbers(s.trace))
+            rows.append(trial_row(law, which, runs))
     return rows
 
 
@@ -63,7 +187,7 @@ def model_error() -> list[str]:
     for name, (changes, bias) in cases.items():
         cells = []
         dynamics = SimDynamicsConfig(**changes)
-        for which in ("approach", "away"):
+        for which in TRIALS:
             (s,) = run(
                 [paper_spec("default")],
                 [paper_start(which)],
@@ -104,46 +228,155 @@ def chain(n: int = 5) -> list[str]:
     ]
 
 
-def main() -> str:
-    """Run every case; return the markdown section."""
-    out = [
-        "## Convergence (offline, the simulator's airframe model)",
-        "",
-        "`python -m bench.convergence` flies each law through the paper's two trials "
-        "(the slave also 10° off in yaw and 0.1 m in height), behind a master moving "
-        "at 0.5 m/s, and (default law) in a chain of five; mocap at 100 Hz with 0.5 mm "
-        "marker noise and 0.5 ms stamp jitter, commands at 30 Hz, every number from "
-        "the plant's truth.",
-        "",
-        "Converged = \\|T\\| ≤ 0.1 m and \\|θ\\| ≤ 3° reached and held to the end of the run; "
-        "overshoot = farthest past the goal along the initial error, until 1 s after "
-        "the law first hovers. Five seeds each.",
-        "",
-        "| law | trial | converged (median) | converged (worst) | overshoot (worst) |",
-        "|---|---|---|---|---|",
-        *trials(),
-        "",
-        "The default law against a plant that is not its model (converged, overshoot):",
-        "",
-        "| plant | approach | away |",
-        "|---|---|---|",
-        *model_error(),
-        "",
-        "Following a master at 0.5 m/s (\\|T\\| from 5 s after it set off):",
-        "",
-        "| law | mean | max |",
-        "|---|---|---|",
-        *moving(),
-        "",
-        "A chain of five behind a master swinging at up to 0.5 m/s (period 8 s), "
-        "default law, \\|T\\| of each slave to its own master from 12 s on:",
-        "",
-        "| slave | mean | max |",
-        "|---|---|---|",
-        *chain(),
+DEFINITIONS = (
+    "Times from the start (t = 0) on the truth, Δ = 0.1 m, δ = 3°: *reached* = the first "
+    "sample with \\|T\\| ≤ Δ and \\|θ\\| ≤ δ (the paper's stop condition); *\\|T\\| ≤ Δ*, "
+    "*\\|θ\\| ≤ δ* = the first sample in each band alone (the paper's Fig. 5 gives them "
+    "apart: 4 s and about 6 s); *settled* = in both bands from then to the end of the "
+    f"{RUN_S:g} s run (`services/report/metrics.py`); *overshoot* = farthest past the goal "
+    "along the initial error, until 1 s after the law first hovers; *steady* = mean "
+    "\\|T\\| over the last 2 s. The paper's law is latched: it hovers once inside Δ/δ and "
+    "re-engages only past 1.5 Δ or 1.5 δ; it enters the band at speed (Eq. 8 has no "
+    "damping), so it overshoots and comes back, and it may end hovering between Δ and "
+    "1.5 Δ, 'settled' never. Paper: the times its Sec. III reports (Fig. 4: 6 s; Fig. 5: "
+    "4 s translation, about 6 s yaw)."
+)
+
+
+def offline_section(seeds: int) -> str:
+    return "\n".join(
+        [
+            "Each law through the paper's two trials (the slave also 10° off in yaw and "
+            "0.1 m in height), on the simulator's airframe stepped in process "
+            "(`bench/offline.py`: the gateway's PCMD mapping and the AT codec's float32 "
+            "between law and airframe); mocap at 100 Hz with 0.5 mm marker noise and 0.5 ms "
+            "stamp jitter, commands at 30 Hz, every number from the airframe's truth. "
+            f"{seeds} seeds each: median (worst); \\|T\\| at 0: the range.",
+            "",
+            DEFINITIONS,
+            "",
+            *TRIAL_HEADER,
+            *offline_trials(range(seeds)),
+            "",
+            "The default law against a plant that is not its model (settled, overshoot):",
+            "",
+            "| plant | approach | away |",
+            "|---|---|---|",
+            *model_error(),
+            "",
+            "Following a master at 0.5 m/s (\\|T\\| from 5 s after it set off):",
+            "",
+            "| law | mean | max |",
+            "|---|---|---|",
+            *moving(),
+            "",
+            "A chain of five behind a master swinging at up to 0.5 m/s (period 8 s), "
+            "default law, \\|T\\| of each slave to its own master from 12 s on:",
+            "",
+            "| slave | mean | max |",
+            "|---|---|---|",
+            *chain(),
+        ]
+    )
+
+
+# ------------------------------------------------------------------ closed loop
+
+
+def closed_loop_run(seed: int, tmp: Path) -> dict[str, TrialNumbers]:
+    """One world of the paper's trials (both laws), flown for RUN_S after the assignment."""
+    from tests.support.paper_trials import SLAVES, spec, world_layout
+    from tests.support.procs import router
+    from tests.support.world import World
+
+    drones, bodies = world_layout()
+    with router(tmp) as endpoint, World(tmp, endpoint, drones, bodies, seed=seed) as w:
+        w.take_off()
+        for ident, trial, side, law in SLAVES:
+            w.assign(ident, spec(trial, side, law))
+        ids = [s[0] for s in SLAVES]
+
+        def done() -> bool:
+            return all(
+                (got := w.samples(d)) and (got[-1].stamp_ns - w.assigned_at(d)) / 1e9 >= RUN_S
+                for d in ids
+            )
+
+        w.wait(done, RUN_S + 30, f"{RUN_S:g} s of flight")
+        out = {}
+        for ident, trial, _side, law in SLAVES:
+            t0 = w.assigned_at(ident)
+            trace = Trace()
+            moved = False  # the hover before the law's first move is the take-off's
+            for s in w.samples(ident):
+                if (s.stamp_ns - t0) / 1e9 > RUN_S:
+                    break
+                moved = moved or not s.hover
+                trace.t.append((s.stamp_ns - t0) / 1e9)
+                trace.distance.append(s.error.distance_m)
+                trace.theta.append(s.error.theta)
+                trace.translation.append(np.array(s.error.translation))
+                trace.hover.append(s.hover and moved)
+            out[f"{law}/{trial}"] = numbers(trace)
+        return out
+
+
+def closed_section(runs: int) -> str:
+    results: list[dict[str, TrialNumbers]] = []
+    for seed in range(runs):
+        with tempfile.TemporaryDirectory(prefix="bench-convergence-") as tmp:
+            results.append(closed_loop_run(seed, Path(tmp)))
+        print(f"closed-loop run {seed + 1}/{runs} done", file=sys.stderr)
+    rows = [
+        trial_row(law, which, [r[f"{law}/{which}"] for r in results])
+        for law in ("paper", "default")
+        for which in TRIALS
     ]
-    return "\n".join(out) + "\n"
+    return "\n".join(
+        [
+            "The paper's two trials through every real process (`tests/support/paper_trials.py`: "
+            "`wingman sim` with four drones and two still masters, `wingman mocap` over NatNet "
+            "at 100 Hz, one gateway and one controller per drone, one router): the Fig. 4 start "
+            "(\\|T\\| = 1.0 m) behind a master heading 135°, the Fig. 5 start (\\|T\\| = 1.5 m) "
+            "behind one heading -45°, each trial flown by the paper's law on one side and the "
+            "default law on the other, all four at once; each slave takes off, hovers, and is "
+            "given its formation at t = 0 (\\|T\\| at 0 is the truth then: the take-off leaves "
+            "the height a few cm off). Judged on `wingman/sim/truth` (50 Hz), with the hover "
+            "flag the simulator's firmware executed. "
+            f"{runs} runs (simulator seeds 0-{runs - 1}): median (worst); \\|T\\| at 0: the range.",
+            "",
+            DEFINITIONS,
+            "",
+            *TRIAL_HEADER,
+            *rows,
+        ]
+    )
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m bench.convergence", description=__doc__)
+    parser.add_argument("--offline", action="store_true", help="the offline part only")
+    parser.add_argument("--closed-loop", action="store_true", help="the closed-loop part only")
+    parser.add_argument("--seeds", type=int, default=5, help="offline seeds per trial")
+    parser.add_argument("--runs", type=int, default=3, help="closed-loop worlds")
+    parser.add_argument("--write", action="store_true", help="write the sections to docs")
+    args = parser.parse_args(argv)
+    both = not (args.offline or args.closed_loop)
+    where = machine()
+    shown = " ".join(argv) if argv is not None else " ".join(sys.argv[1:])
+    command = f"python -m bench.convergence {shown}".strip()
+    if both or args.offline:
+        body = offline_section(args.seeds)
+        print(f"{OFFLINE}\n\n{body}\n")
+        if args.write:
+            write_section(OFFLINE, command, where, body)
+    if both or args.closed_loop:
+        body = closed_section(args.runs)
+        print(f"{CLOSED}\n\n{body}\n")
+        if args.write:
+            write_section(CLOSED, command, where, body)
+    return 0
 
 
 if __name__ == "__main__":
-    sys.stdout.write(main())
+    raise SystemExit(main())
