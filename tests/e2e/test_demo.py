@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.support.fleets import isolated_fleet
 from tests.support.procs import ROOT, env_for_child, wingman_command
-from tests.support.world import isolated_fleet
 
 pytestmark = pytest.mark.integration
 

@@ -23,8 +23,8 @@ from shared.bus import Bus, ZenohOptions
 from shared.fleet import Fleet
 from shared.geometry import FormationShape, formation_error, segment_from_pose
 from shared.models import FormationSpec, SimTruth
+from tests.support.fleets import isolated_fleet
 from tests.support.procs import ROOT, env_for_child, wait_for, wingman_command
-from tests.support.world import isolated_fleet
 
 pytestmark = pytest.mark.integration
 
