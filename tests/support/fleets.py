@@ -1,5 +1,5 @@
 """The default fleet file, moved onto ports and loopback addresses of a test's own,
-ports and loopback addresses of this test's own so that tests can run in parallel.
+so that end-to-end tests of the whole graph can run in parallel.
 """
 
 from __future__ import annotations
