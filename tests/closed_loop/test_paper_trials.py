@@ -45,7 +45,9 @@ def test_both_trials_converge_for_both_laws(tmp_path: Path, zenoh_router: str) -
             # The start is the paper's |T| (take-off leaves the height a few cm off).
             assert m.initial_distance_m == pytest.approx(INITIAL_T_M[trial], abs=0.1), (ident, m)
             master = MASTERS[trial].id
-            problems = shape_problems(w.segment(master), w.segment(ident), w.spec(ident))
+            # Within Δ (default) or the latch's 1.5 Δ (paper), plus the yaw error's share.
+            tol = 0.13 if law == "default" else 0.18
+            problems = shape_problems(w.segment(master), w.segment(ident), w.spec(ident), tol)
             assert not problems, (ident, trial, side, law, problems)
             if law == "default":
                 assert m.translation_converge_s is not None and m.translation_converge_s < 8.0, m
