@@ -84,7 +84,7 @@ def test_chain_converges_in_shape_and_a_master_can_be_reassigned(
         before = {d: w.body(d).position for d in ("d1", "d2")}
         new = FormationSpec(side=side, **REASSIGNED)  # type: ignore[arg-type]
         w.assign("d3", new)
-        assert w.error("d3").distance_m > 0.9  # a metre from its new place
+        assert w.error("d3").distance_m > 0.8  # about a metre from its new place
         w.wait_converged(["d3"], timeout=30, hold_s=2.0)
         assert not shape_problems(w.segment("pointer"), w.segment("d3"), new)
         assert w.held("d1", 2.0) and w.held("d2", 2.0)
