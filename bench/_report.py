@@ -2,31 +2,19 @@
 
 from __future__ import annotations
 
-import os
-import platform
 import re
 import time
 from pathlib import Path
+
+from shared.host import describe_machine
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "benchmarks.md"
 
 
 def machine() -> str:
-    """CPUs, model, Python and the load average now: what the numbers depend on."""
-    model = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    load = " ".join(f"{v:.2f}" for v in os.getloadavg())
-    return (
-        f"{os.cpu_count()} CPUs (nproc), {model}, Python {platform.python_version()}, "
-        f"load average at start {load}"
-    )
+    """This machine, in one line (see :func:`shared.host.describe_machine`)."""
+    return describe_machine()
 
 
 def write_section(title: str, command: str, where: str, body: str) -> None:

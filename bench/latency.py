@@ -69,8 +69,8 @@ from shared.ardrone import (  # noqa: E402
     make_ctrl_state,
 )
 from shared.bus import Bus, ZenohOptions  # noqa: E402
+from shared.host import loopback_block  # noqa: E402
 from shared.models import FlightCommand, FormationAssignment, FormationSpec  # noqa: E402
-from tests.support.ardrone import loopback_addresses  # noqa: E402
 from tests.support.procs import env_for_child, free_port, port_open, wingman_command  # noqa: E402
 
 SECTION = "## Reaction latency"
@@ -265,7 +265,7 @@ def reaction(seconds: float, rate_hz: float, tmp: Path, probe: Path | None = Non
         a.bind(("127.0.0.1", 0))
         b.bind(("127.0.0.1", 0))
         command_port, data_port = a.getsockname()[1], b.getsockname()[1]
-    (address,) = loopback_addresses(1)
+    (address,) = loopback_block(1)
     fleet = tmp / "fleet.yaml"
     fleet.write_text(
         yaml.safe_dump(

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import re
 import socket
 import subprocess
@@ -37,6 +36,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from bench._report import machine  # noqa: E402
 from services.mocap.frames import BodySpec  # noqa: E402
 from services.mocap.gate import Gate, GateConfig  # noqa: E402
 from services.mocap.ingest import Ingestor  # noqa: E402
@@ -219,22 +219,6 @@ def ingest_for(
         None,
         latencies,
         ingestor.frames,
-    )
-
-
-def machine() -> str:
-    model = "unknown"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    load = " ".join(f"{v:.2f}" for v in os.getloadavg())
-    return (
-        f"{os.cpu_count()} CPUs (nproc), {model}, Python {platform.python_version()}, "
-        f"load average at start {load}"
     )
 
 

@@ -17,7 +17,6 @@ from __future__ import annotations
 import os
 import random
 import socket
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,6 +25,7 @@ import yaml
 
 from services.experiment.scenarios import Scenario
 from shared.fleet import Fleet
+from shared.host import free_port, loopback_block
 from shared.models.formation import Law
 
 #: File names inside a run's directory.
@@ -33,46 +33,6 @@ FLEET_NAME = "fleet.yaml"
 COMPOSE_NAME = "compose.yaml"
 RECORDING_NAME = "run.mcap"
 API_DB_NAME = "api.sqlite3"
-
-
-def free_port(kind: int = socket.SOCK_STREAM) -> int:
-    """A port on 127.0.0.1 that was free a moment ago (TCP, or UDP with SOCK_DGRAM)."""
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def _bindable(address: str, ports: Sequence[int]) -> bool:
-    socks: list[socket.socket] = []
-    try:
-        for port in ports:
-            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            socks.append(s)
-            s.bind((address, port))
-        return True
-    except OSError:
-        return False
-    finally:
-        for s in socks:
-            s.close()
-
-
-def loopback_block(count: int, ports: Sequence[int] = (5556, 5554)) -> list[str]:
-    """``count`` addresses 127.0.X.1.. whose AR.Drone ports are free, X random in 10..250.
-
-    Linux routes all of 127/8 to ``lo``, so each simulated drone can have its
-    own address with the real AR.Drone ports (``docs/protocol.md``).
-
-    Raises:
-        OSError: no free block after 200 tries.
-    """
-    rng = random.Random()
-    for _ in range(200):
-        block = rng.randint(10, 250)
-        addresses = [f"127.0.{block}.{i + 1}" for i in range(count)]
-        if all(_bindable(a, ports) for a in addresses):
-            return addresses
-    raise OSError("no free block of loopback addresses for the simulated drones")
 
 
 @dataclass(frozen=True)

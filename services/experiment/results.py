@@ -14,7 +14,6 @@ Times are seconds from the assignment (the paper's t = 0):
 from __future__ import annotations
 
 import os
-import platform
 from collections.abc import Sequence
 from html import escape
 from pathlib import Path
@@ -24,6 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from services.experiment.runner import RunRecord, SlaveResult
 from services.experiment.scenarios import DELTA_DEG, DELTA_M, L_M, LP_M, LQ_M, Scenario
 from services.report.reference import PaperReference, paper_reference
+from shared.host import describe_machine
 
 HTML_NAME = "index.html"
 SUMMARY_NAME = "summary.json"
@@ -65,26 +65,6 @@ class ExperimentSummary(BaseModel):
     command: str
 
 
-def machine() -> str:
-    """CPUs, model, Python and load: what the timings depend on."""
-    model = "unknown CPU"
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    try:
-        load = " ".join(f"{v:.2f}" for v in os.getloadavg())
-    except OSError:
-        load = "unknown"
-    return (
-        f"{os.cpu_count()} CPUs (nproc), {model}, Python {platform.python_version()}, "
-        f"load average at the end {load}"
-    )
-
-
 def outcome(runs: Sequence[RunRecord]) -> bool:
     """Every run completed, and every ``default``-law run met its goal."""
     return bool(runs) and all(
@@ -119,7 +99,7 @@ def summarize(
         goal=scenario.goal.describe(),
         runs=list(runs),
         ok=outcome(runs),
-        machine=machine(),
+        machine=describe_machine(),
         command=command,
     )
 

@@ -28,8 +28,9 @@ from shared.ardrone import (
     make_ctrl_state,
 )
 from shared.bus import Bus
+from shared.host import loopback_block
 from shared.models import FlightCommand, Telemetry
-from tests.support.ardrone import FakeDrone, loopback_addresses, write_fleet
+from tests.support.ardrone import FakeDrone, write_fleet
 from tests.support.procs import running, wait_for, wingman_command
 
 pytestmark = pytest.mark.integration
@@ -46,7 +47,7 @@ FLYING = DroneState.NAVDATA_DEMO | DroneState.FLY
 
 @pytest.fixture
 def fake(tmp_path: Path) -> Iterator[FakeDrone]:
-    (address,) = loopback_addresses(1)
+    (address,) = loopback_block(1)
     drone = FakeDrone(address)
     try:
         yield drone

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import random
 import socket
 import threading
 import time
@@ -27,35 +26,7 @@ from shared.ardrone import (
 from shared.ardrone.at import AtCommand
 from shared.errors import CodecError
 from shared.fleet import Fleet, load_fleet
-
-
-def _bindable(address: str, ports: Sequence[int]) -> bool:
-    socks = []
-    try:
-        for port in ports:
-            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            socks.append(s)
-            s.bind((address, port))
-        return True
-    except OSError:
-        return False
-    finally:
-        for s in socks:
-            s.close()
-
-
-def loopback_addresses(count: int, ports: Sequence[int] = (5556, 5554)) -> list[str]:
-    """``count`` loopback addresses 127.0.X.1.. with every port in ``ports`` free.
-
-    X is drawn at random in 10..250, so tests running in parallel do not collide.
-    """
-    rng = random.Random()
-    for _ in range(200):
-        block = rng.randint(10, 250)
-        addresses = [f"127.0.{block}.{i + 1}" for i in range(count)]
-        if all(_bindable(a, ports) for a in addresses):
-            return addresses
-    raise AssertionError("no free loopback block")
+from shared.host import loopback_block
 
 
 def write_fleet(
@@ -70,7 +41,7 @@ def write_fleet(
     name: str = "fleet.yaml",
 ) -> tuple[Path, Fleet]:
     """A fleet file with ``drones`` drones on fresh loopback addresses and a pointer."""
-    addresses = loopback_addresses(drones)
+    addresses = loopback_block(drones)
     yaws = list(yaws_deg) if yaws_deg is not None else [0.0] * drones
     data: dict[str, Any] = {
         "drones": [

@@ -11,7 +11,7 @@ from typing import Any
 import yaml
 
 from shared.fleet import DEFAULT_FLEET_PATH, Fleet, load_fleet
-from tests.support.ardrone import loopback_addresses
+from shared.host import loopback_block
 from tests.support.procs import free_port
 
 
@@ -21,7 +21,7 @@ def isolated_fleet(tmp_path: Path, source: Path = DEFAULT_FLEET_PATH) -> tuple[P
     data: dict[str, Any] = yaml.safe_load(source.read_text())
     router = f"tcp/127.0.0.1:{free_port()}"
     data["zenoh"] = {**data.get("zenoh", {}), "connect": [router], "router_listen": [router]}
-    for drone, address in zip(data["drones"], loopback_addresses(len(data["drones"])), strict=True):
+    for drone, address in zip(data["drones"], loopback_block(len(data["drones"])), strict=True):
         drone["address"] = address
     data["api"] = {
         **data.get("api", {}),

@@ -47,6 +47,7 @@ from shared.bus import Bus, ZenohOptions
 from shared.errors import GeometryError
 from shared.fleet import Fleet, load_fleet
 from shared.geometry import FormationError, formation_error, segment_from_pose
+from shared.host import loopback_block
 from shared.models import (
     BodyTruth,
     FlightCommand,
@@ -59,7 +60,6 @@ from shared.models import (
 from shared.models.mocap import MocapStatus
 from shared.models.pointer import PointerSet
 from shared.models.sim_events import SimEvent, SimEventKind, SimOcclude
-from tests.support.ardrone import loopback_addresses
 from tests.support.procs import env_for_child, wingman_command
 
 T = TypeVar("T")
@@ -211,7 +211,7 @@ class World:
         control: dict[str, Any] | None,
         sim: dict[str, Any] | None,
     ) -> tuple[Path, Fleet]:
-        addresses = loopback_addresses(len(self.drones))
+        addresses = loopback_block(len(self.drones))
         data: dict[str, Any] = {
             "zenoh": {"connect": [self.router]},
             "drones": [
