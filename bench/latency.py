@@ -561,7 +561,10 @@ def main(argv: list[str] | None = None) -> int:
             "own stamp splits it in two. The raw baselines are `bench/zenoh_baseline.py`, run "
             "right after on the same machine, at 100 Hz and at the 30 Hz the commands go at. "
             "Every process shares the machine's two CPUs with whatever else runs (see the load "
-            "average): the tails move with it.\n\n" + out
+            "average): the tails move with it. To read the probe: its two hop rows are what "
+            "the raw baseline's hops are (half its two-hop time, at the same message rate); "
+            "the other rows are Python work in four processes, each run once per command and "
+            "so from cold caches, next to the same work in one hot process.\n\n" + out
         )
         write_section(SECTION, f"python -m bench.latency {shown}".strip(), where, body)
     return 0
