@@ -29,7 +29,7 @@ from services.gateway.commands import pcmd_from_u
 from services.sim.dynamics import Airframe, AirframeState, Setpoint
 from shared.ardrone import Pcmd, decode_command
 from shared.fleet import ControlConfig, SimDynamicsConfig
-from shared.geometry import FormationShape, formation_error, segment_from_pose
+from shared.geometry import formation_error, segment_from_pose
 from shared.laws.protocol import ControlLaw
 from shared.models import BodyPose, FormationSpec
 
@@ -365,10 +365,3 @@ def paper_spec(law: str) -> FormationSpec:
     return FormationSpec(
         master="pointer", shape="rectangle", distance_m=2.0, master_span_m=0.5, law=law
     )  # type: ignore[arg-type]
-
-
-def shape_check(spec: FormationSpec) -> FormationShape:
-    """The geometry of a spec (re-exported for the benches)."""
-    from services.controller.tracker import shape_of
-
-    return shape_of(spec)

@@ -21,7 +21,6 @@ from shared.fleet import ControlConfig
 from shared.geometry import (
     MIN_SEGMENT_XY_M,
     FormationError,
-    FormationShape,
     SegmentAxis,
     formation_error,
     wrap_angle,
@@ -37,17 +36,6 @@ FloatArray = npt.NDArray[np.float64]
 
 #: Longest step handed to a law, s: after a longer pause the law starts afresh.
 MAX_STEP_S = 0.5
-
-
-def shape_of(spec: FormationSpec) -> FormationShape:
-    """The geometry of a spec."""
-    return FormationShape(
-        distance_m=spec.length_m,
-        master_span_m=spec.master_span_m,
-        slave_span_m=spec.slave_length_m,
-        side=spec.side,
-        altitude_offset_m=spec.altitude_offset_m,
-    )
 
 
 def tolerance_of(spec: FormationSpec) -> Tolerance:
@@ -121,7 +109,7 @@ class FormationTracker:
         law: ControlLaw | None = None,
     ) -> None:
         self.spec = spec
-        self.shape = shape_of(spec)
+        self.shape = spec.geometry
         self.tolerance = tolerance_of(spec)
         self.segment_axis = segment_axis
         self.law = law if law is not None else make_law(spec, control)

@@ -50,18 +50,7 @@ class Episode:
     @property
     def shape(self) -> FormationShape | None:
         """The assignment's geometry, for :func:`shared.geometry.goal_segment`."""
-        return shape_of(self.spec) if self.spec is not None else None
-
-
-def shape_of(spec: FormationSpec) -> FormationShape:
-    """The geometry of an assignment's spec."""
-    return FormationShape(
-        distance_m=spec.length_m,
-        master_span_m=spec.master_span_m,
-        slave_span_m=spec.slave_length_m,
-        side=spec.side,
-        altitude_offset_m=spec.altitude_offset_m,
-    )
+        return self.spec.geometry if self.spec is not None else None
 
 
 def default_tolerances() -> Tolerances:

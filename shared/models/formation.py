@@ -8,6 +8,7 @@ from typing import Literal, Self
 from pydantic import Field, ValidationError, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
+from shared.geometry import FormationShape
 from shared.models.base import BodyId, Message, StampNs, Vec3
 
 FormationShapeName = Literal["rectangle", "square", "trapezoid"]
@@ -153,6 +154,17 @@ class FormationSpec(Message):
     def yaw_tolerance_rad(self) -> float:
         """delta, rad."""
         return math.radians(self.yaw_tolerance_deg)
+
+    @property
+    def geometry(self) -> FormationShape:
+        """The shape as the pure geometry takes it (L, Lp, Lq in m, side, offset in m)."""
+        return FormationShape(
+            distance_m=self.length_m,
+            master_span_m=self.master_span_m,
+            slave_span_m=self.slave_length_m,
+            side=self.side,
+            altitude_offset_m=self.altitude_offset_m,
+        )
 
 
 class FormationAssignment(Message):

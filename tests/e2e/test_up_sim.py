@@ -21,7 +21,7 @@ import pytest
 from services.client.swarm import Swarm
 from shared.bus import Bus, ZenohOptions
 from shared.fleet import Fleet
-from shared.geometry import FormationShape, formation_error, segment_from_pose
+from shared.geometry import formation_error, segment_from_pose
 from shared.models import FormationSpec, SimTruth
 from tests.support.fleets import isolated_fleet
 from tests.support.procs import ROOT, env_for_child, wait_for, wingman_command
@@ -54,8 +54,7 @@ class Truth:
             span, axis = spans[body]
             return segment_from_pose(np.array(bodies[body].position), bodies[body].yaw, span, axis)
 
-        shape = FormationShape(spec.length_m, spec.master_span_m, spec.slave_length_m, spec.side)
-        err = formation_error(segment(spec.master), segment(slave), shape, spans[slave][1])
+        err = formation_error(segment(spec.master), segment(slave), spec.geometry, spans[slave][1])
         return err.distance_m, abs(err.theta)
 
 

@@ -40,7 +40,6 @@ from typing import Any, TypeVar
 import numpy as np
 import yaml
 
-from services.controller.tracker import shape_of
 from services.report.metrics import ErrorSeries, Metrics, Tolerances, compute_metrics
 from shared.ardrone import CtrlState
 from shared.bus import Bus, ZenohOptions
@@ -513,7 +512,7 @@ class World:
             return None
         try:
             return formation_error(
-                self.segment(spec.master, bodies), self.segment(drone, bodies), shape_of(spec)
+                self.segment(spec.master, bodies), self.segment(drone, bodies), spec.geometry
             )
         except GeometryError:
             return None
