@@ -31,6 +31,7 @@ import numpy as np
 from services.sim.drone import SimDrone, close_all
 from services.sim.dynamics import quaternion_from_euler
 from shared.fleet import BodyConfig, Fleet
+from shared.geometry import yaw_from_quaternion_floats
 from shared.models import BodyTruth, SimTruth
 
 __all__ = [
@@ -41,7 +42,6 @@ __all__ = [
     "ScriptedBody",
     "as_pose",
     "still",
-    "yaw_of",
 ]
 
 log = logging.getLogger("wingman.sim.arena")
@@ -76,12 +76,6 @@ class BodySnapshot:
     quaternion: Quat
     velocity: Vec3
     yaw: float
-
-
-def yaw_of(q: Quat) -> float:
-    """The yaw (rad, CCW about world z) of a quaternion (x, y, z, w)."""
-    x, y, z, w = q
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 def as_pose(pose: object) -> Pose:
@@ -147,7 +141,10 @@ class ScriptedBody:
     def snapshot(self) -> BodySnapshot:
         """This body now."""
         return BodySnapshot(
-            self.pose.position, self.pose.quaternion, self.velocity, yaw_of(self.pose.quaternion)
+            self.pose.position,
+            self.pose.quaternion,
+            self.velocity,
+            yaw_from_quaternion_floats(*self.pose.quaternion),
         )
 
 

@@ -9,9 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from services.sim.arena import Arena, Pose, yaw_of
+from services.sim.arena import Arena, Pose
 from services.sim.dynamics import quaternion_from_euler
 from shared.bus import Bus
+from shared.geometry import yaw_from_quaternion_floats
 from shared.models import SimTruth
 from tests.support.ardrone import write_fleet
 from tests.support.procs import running, wait_for, wingman_command
@@ -23,8 +24,8 @@ def test_poses_of_every_body_at_their_start(tmp_path: Path) -> None:
     poses = arena.poses()
     assert set(poses) == {"d1", "d2", "pointer"}
     assert poses["d2"].position == (0.0, 2.0, 0.0)
-    assert yaw_of(poses["d1"].quaternion) == pytest.approx(math.pi / 2)
-    assert yaw_of(poses["d2"].quaternion) == pytest.approx(-math.pi / 4)
+    assert yaw_from_quaternion_floats(*poses["d1"].quaternion) == pytest.approx(math.pi / 2)
+    assert yaw_from_quaternion_floats(*poses["d2"].quaternion) == pytest.approx(-math.pi / 4)
     assert poses["pointer"] == Pose((-1.0, 0.0, 1.0), (0.0, 0.0, 0.0, 1.0))
     for _ in range(20):
         arena.step()
