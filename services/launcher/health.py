@@ -10,6 +10,7 @@ next probe while it cannot connect.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import logging
 import threading
 import urllib.error
@@ -20,7 +21,7 @@ from typing import Protocol
 
 from services.launcher.expand import HealthSpec
 from services.launcher.process import spawn
-from shared.bus import DEFAULT_ENDPOINT, Bus, ZenohOptions
+from shared.bus import DEFAULT_ENDPOINT, Bus, zenoh_options
 
 log = logging.getLogger("wingman.launcher.health")
 
@@ -49,7 +50,11 @@ class LivelinessClient:
         self._warned = False
 
     def _open(self) -> Bus:
-        return Bus(ZenohOptions(mode="client", connect=tuple(self.connect))).open()
+        # The environment's Zenoh config (e.g. TLS) applies, as for every other process.
+        options = dataclasses.replace(
+            zenoh_options(None), mode="client", connect=tuple(self.connect)
+        )
+        return Bus(options).open()
 
     def bus(self) -> Bus | None:
         """The bus, opening it if needed; None while no router answers."""
