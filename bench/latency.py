@@ -354,10 +354,10 @@ def reaction(seconds: float, rate_hz: float, tmp: Path, probe: Path | None = Non
 
 #: The stages of a reaction, as the probe sees them (name, from, to).
 STAGES = [
-    ("ingestion: frame received -> first pose of it decoding in the controller (gate, JSON, "
-     "put, hop)", "t_in", "first_pose"),
-    ("controller: the other pose arrives and is decoded", "first_pose", "second_pose"),
-    ("controller: estimators, failsafes, law, guards", "second_pose", "made"),
+    ("ingestion: frame received -> the controller decoding it (gate, JSON, put, hop)",
+     "t_in", "frame_in"),
+    ("controller: decode the MocapFrame (pydantic)", "frame_in", "frame_decoded"),
+    ("controller: estimators, failsafes, law, guards", "frame_decoded", "made"),
     ("controller: FlightCommand built, JSON, Zenoh put", "made", "put"),
     ("hop: put returned -> the gateway decoding it", "put", "gw_in"),
     ("gateway: decode (pydantic)", "gw_in", "gw_decoded"),
@@ -370,15 +370,15 @@ def probe_stages(probe: Path, frames: dict[int, int]) -> list[tuple[str, list[fl
     """Per stage, its durations (s) over the commands every record of which was found."""
     import json
 
-    poses: dict[int, list[tuple[int, int]]] = {}
+    decoded: dict[int, tuple[int, int]] = {}
     made: dict[int, tuple[int, int]] = {}
     gw_in: dict[int, tuple[int, int]] = {}
     sent: dict[int, tuple[int, int, int, int]] = {}
     for f in probe.glob("*.json"):
         for r in json.loads(f.read_text()):
-            kind, seq = r[0], r[2] if r[0] == "pose" else r[1]
-            if kind == "pose":
-                poses.setdefault(seq, []).append((r[3], r[4]))
+            kind, seq = r[0], r[1]
+            if kind == "frame":
+                decoded.setdefault(seq, (r[2], r[3]))
             elif kind == "command_out":
                 made.setdefault(seq, (r[2], r[3]))
             elif kind == "command_in":
@@ -387,11 +387,11 @@ def probe_stages(probe: Path, frames: dict[int, int]) -> list[tuple[str, list[fl
                 sent.setdefault(seq, tuple(r[2:6]))  # type: ignore[arg-type]
     out: dict[str, list[float]] = {name: [] for name, _, _ in STAGES}
     for seq, (m0, m1) in made.items():
-        if seq not in frames or seq not in gw_in or seq not in sent or len(poses.get(seq, ())) < 2:
+        if seq not in frames or seq not in gw_in or seq not in sent or seq not in decoded:
             continue
-        (f0, _), (_, s1) = sorted(poses[seq])[:2]
         t = {
-            "t_in": frames[seq], "first_pose": f0, "second_pose": s1, "made": m0, "put": m1,
+            "t_in": frames[seq], "frame_in": decoded[seq][0], "frame_decoded": decoded[seq][1],
+            "made": m0, "put": m1,
             "gw_in": gw_in[seq][0], "gw_decoded": gw_in[seq][1], "gw_start": sent[seq][0],
             "gw_encoded": sent[seq][2], "gw_sent": sent[seq][3],
         }  # fmt: skip
@@ -404,10 +404,10 @@ def stages(n: int = 3000) -> list[tuple[str, float]]:
     """Median cost of each in-process stage of a reaction, s."""
     from services.controller.tracker import FormationTracker
     from services.gateway.session import DroneSession
-    from services.mocap.frames import BodySpec, encode_body_pose
+    from services.mocap.frames import BodySpec, encode_body_pose, encode_mocap_frame
     from services.mocap.gate import Verdict
     from shared.fleet import ControlConfig
-    from shared.models import BodyPose
+    from shared.models import BodyPose, MocapFrame
 
     def median_of(f: Callable[[int], object]) -> float:
         times = []
@@ -435,10 +435,14 @@ def stages(n: int = 3000) -> list[tuple[str, float]]:
     out.append(
         ("mocap: encode one BodyPose (pydantic-core, plain data)", median_of(lambda i: circling(i)))
     )
+    frame_json = [
+        encode_mocap_frame(i, 10**18 + i * 10**7, "optitrack", [own_json[i], master_json[i]])
+        for i in range(n)
+    ]
     out.append(
         (
-            "controller: validate one BodyPose (JSON -> model)",
-            median_of(lambda i: BodyPose.model_validate_json(master_json[i])),
+            "controller: validate one MocapFrame of two bodies (JSON -> model)",
+            median_of(lambda i: MocapFrame.model_validate_json(frame_json[i])),
         )
     )
     tracker = FormationTracker(

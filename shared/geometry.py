@@ -152,8 +152,24 @@ def wrap_angle(angle: float) -> float:
     return r
 
 
-def _as_segment(segment: npt.ArrayLike, name: str) -> tuple[FloatArray, FloatArray, float]:
-    """Validate a segment; return it, its xy unit direction and its xy length (m)."""
+Segment6 = tuple[float, float, float, float, float, float]
+"""A segment as plain floats: x1, y1, z1, x2, y2, z2 (m, world ENU)."""
+
+
+def _segment_floats(segment: object, name: str) -> Segment6:
+    """The six coordinates of a (2, 3) segment, checked finite.
+
+    A wire model's segment (two tuples of three floats) is read as it is; any
+    other input goes through numpy to be checked for shape and type.
+    """
+    if type(segment) is tuple and len(segment) == 2:
+        first, second = segment
+        if type(first) is tuple and type(second) is tuple and len(first) == len(second) == 3:
+            values = first + second
+            if all(type(v) is float for v in values):
+                isfinite = math.isfinite
+                if all(isfinite(v) for v in values):
+                    return values  # type: ignore[return-value]
     try:
         arr = np.array(segment, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -162,9 +178,14 @@ def _as_segment(segment: npt.ArrayLike, name: str) -> tuple[FloatArray, FloatArr
         raise GeometryError(f"{name} must have shape (2, 3), got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise GeometryError(f"{name} has non-finite coordinates (NaN or inf): {arr.tolist()}")
+    return tuple(arr.ravel().tolist())  # type: ignore[return-value]
+
+
+def _as_segment(segment: object, name: str) -> tuple[Segment6, float, float]:
+    """Validate a segment; return its coordinates and its xy unit direction (dx, dy)."""
+    seg = _segment_floats(segment, name)
+    dx, dy = seg[3] - seg[0], seg[4] - seg[1]
     # Python floats overflow to inf silently; the check below turns that into an error.
-    dx = float(arr[1, 0]) - float(arr[0, 0])
-    dy = float(arr[1, 1]) - float(arr[0, 1])
     length = math.hypot(dx, dy)
     if not math.isfinite(length):
         raise GeometryError(f"{name} is too long to compute with (coordinates overflow)")
@@ -173,9 +194,7 @@ def _as_segment(segment: npt.ArrayLike, name: str) -> tuple[FloatArray, FloatArr
             f"{name} has xy length {length:.3g} m, not more than {MIN_SEGMENT_XY_M:g} m: "
             "its two points coincide in the xy plane and give no direction"
         )
-    arr.setflags(write=False)
-    direction = np.array([dx / length, dy / length])
-    return arr, direction, length
+    return seg, dx / length, dy / length
 
 
 def _frozen(values: FloatArray, what: str) -> FloatArray:
@@ -225,24 +244,31 @@ class FormationShape:
             raise GeometryError(f"side must be 'left' or 'right', got {self.side!r}")
 
 
+def _finite_all(values: tuple[float, ...], what: str) -> None:
+    if not all(math.isfinite(v) for v in values):
+        raise GeometryError(f"{what} is not finite (coordinates too large to compute with)")
+
+
 def _goal(
-    master: FloatArray, d: FloatArray, shape: FormationShape
-) -> tuple[FloatArray, FloatArray]:
-    """Goal segment and its midpoint, m, world ENU."""
+    master: Segment6, dx: float, dy: float, shape: FormationShape
+) -> tuple[Segment6, float, float]:
+    """Goal segment p1 -> p2 as floats and its midpoint pm's x and y, m, world ENU."""
     s = 1.0 if shape.side == "left" else -1.0
-    n = np.array([-d[1], d[0]])
-    origin_xy = master[0, :2]
-    pm_xy = origin_xy + (shape.master_span_m / 2.0) * d + (s * shape.distance_m) * n
-    half = (shape.slave_span_m / 2.0) * d
-    z = (float(master[0, 2]) + float(master[1, 2])) / 2.0 + shape.altitude_offset_m
-    goal = np.array(
-        [
-            [pm_xy[0] - half[0], pm_xy[1] - half[1], z],
-            [pm_xy[0] + half[0], pm_xy[1] + half[1], z],
-        ]
-    )
-    pm = np.array([pm_xy[0], pm_xy[1], z])
-    return _frozen(goal, "goal segment"), pm
+    along, across = shape.master_span_m / 2.0, s * shape.distance_m
+    # pm = O + (L_p/2)·d + s·L·n, with n = (-dy, dx)
+    pmx = master[0] + along * dx - across * dy
+    pmy = master[1] + along * dy + across * dx
+    hx, hy = (shape.slave_span_m / 2.0) * dx, (shape.slave_span_m / 2.0) * dy
+    z = (master[2] + master[5]) / 2.0 + shape.altitude_offset_m
+    goal = (pmx - hx, pmy - hy, z, pmx + hx, pmy + hy, z)
+    _finite_all(goal, "goal segment")
+    return goal, pmx, pmy
+
+
+def _frozen_array(values: tuple[float, ...], shape: tuple[int, ...]) -> FloatArray:
+    arr = np.array(values, dtype=np.float64).reshape(shape)
+    arr.setflags(write=False)
+    return arr
 
 
 def goal_segment(master: npt.ArrayLike, shape: FormationShape) -> FloatArray:
@@ -261,10 +287,8 @@ def goal_segment(master: npt.ArrayLike, shape: FormationShape) -> FloatArray:
         GeometryError: the master segment is malformed, non-finite or has no
             xy length.
     """
-    arr, d, _ = _as_segment(master, "master segment O->p")
-    with np.errstate(over="ignore", invalid="ignore"):
-        goal, _ = _goal(arr, d, shape)
-    return goal
+    seg, dx, dy = _as_segment(master, "master segment O->p")
+    return _frozen_array(_goal(seg, dx, dy, shape)[0], (2, 3))
 
 
 @dataclass(frozen=True, eq=False)
@@ -317,37 +341,36 @@ def formation_error(
             length, the axis is unknown, or the result overflows.
     """
     axis_angle = _axis_angle(segment_axis)
-    m_arr, d, _ = _as_segment(master, "master segment O->p")
-    s_arr, e, _ = _as_segment(slave, "slave segment q1->q2")
+    m, dx, dy = _as_segment(master, "master segment O->p")
+    q, ex, ey = _as_segment(slave, "slave segment q1->q2")
 
-    with np.errstate(over="ignore", invalid="ignore"):
-        goal, pm = _goal(m_arr, d, shape)
-        qm = (s_arr[0] + s_arr[1]) / 2.0
-        t = _frozen(pm - qm, "translation T")
-    distance = math.hypot(float(t[0]), float(t[1]), float(t[2]))
+    goal, pmx, pmy = _goal(m, dx, dy, shape)
+    # T = pm - qm (Eq. 3)
+    tx = pmx - (q[0] + q[3]) / 2.0
+    ty = pmy - (q[1] + q[4]) / 2.0
+    tz = goal[2] - (q[2] + q[5]) / 2.0
+    _finite_all((tx, ty, tz), "translation T")
+    distance = math.hypot(tx, ty, tz)
     if not math.isfinite(distance):
         raise GeometryError("translation T is too long to compute with")
 
     # Signed angle from the slave's direction e to the goal direction d.
-    cross = float(e[0] * d[1] - e[1] * d[0])
-    dot = float(e[0] * d[0] + e[1] * d[1])
-    theta = wrap_angle(math.atan2(cross, dot))
-
-    omega = wrap_angle(math.atan2(float(d[1]), float(d[0])))
-    psi = wrap_angle(math.atan2(float(e[1]), float(e[0])) - axis_angle)
+    theta = wrap_angle(math.atan2(ex * dy - ey * dx, ex * dx + ey * dy))
+    omega = wrap_angle(math.atan2(dy, dx))
+    psi = wrap_angle(math.atan2(ey, ex) - axis_angle)
 
     c, sn = math.cos(psi), math.sin(psi)
-    tx, ty, tz = float(t[0]), float(t[1]), float(t[2])
-    t_body = _frozen(np.array([c * tx + sn * ty, -sn * tx + c * ty, tz]), "body translation")
+    body = (c * tx + sn * ty, -sn * tx + c * ty, tz)
+    _finite_all(body, "body translation")
 
     return FormationError(
-        goal=goal,
-        translation=t,
+        goal=_frozen_array(goal, (2, 3)),
+        translation=_frozen_array((tx, ty, tz), (3,)),
         distance_m=distance,
         theta=theta,
         master_heading=omega,
         slave_yaw=psi,
-        translation_body=t_body,
+        translation_body=_frozen_array(body, (3,)),
     )
 
 

@@ -3,7 +3,7 @@
 Put on the children's PYTHONPATH by the benchmark only (never in a service's
 own environment): Python imports ``sitecustomize`` at start-up, and this one
 wraps, in ``wingman controller`` and ``wingman gateway`` processes,
-``shared.bus.decode`` (each BodyPose and FlightCommand received), the
+``shared.bus.decode`` (each MocapFrame and FlightCommand received), the
 controller's ``_publish_command`` and the gateway's ``on_command``, recording
 ``time.time_ns()`` around each; at exit the records go to
 ``$WINGMAN_BENCH_PROBE/<pid>.json``. The services' code is not changed.
@@ -34,8 +34,8 @@ def _install(out_dir: str) -> None:
         t0 = time.time_ns()
         message = decode(model, payload)
         t1 = time.time_ns()
-        if model.__name__ == "BodyPose":
-            records.append(("pose", message.body, message.frame_seq, t0, t1))
+        if model.__name__ == "MocapFrame":
+            records.append(("frame", message.frame_seq, t0, t1))
         elif model.__name__ == "FlightCommand":
             records.append(("command_in", message.frame_seq, t0, t1))
         return message

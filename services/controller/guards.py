@@ -78,20 +78,30 @@ def separation_conflict(
         min_separation_m: m.
         model: the motion model.
     """
+    # Every frame runs this and almost never finds a body near: look for one
+    # first, on plain floats, and work out the command's motion only then.
+    px, py, pz = (float(c) for c in position)  # type: ignore[union-attr]
+    near: list[tuple[str, float, float, float, float]] = []
+    for name, other in others:
+        ox, oy, oz = (float(c) for c in other)  # type: ignore[union-attr]
+        rx, ry, rz = ox - px, oy - py, oz - pz
+        dist = math.sqrt(rx * rx + ry * ry + rz * rz)
+        if dist < min_separation_m:
+            near.append((name, rx, ry, rz, dist))
+    if not near:
+        return ""
     model = model or GuardModel()
-    p = np.asarray(position, dtype=np.float64)
-    v = np.asarray(velocity, dtype=np.float64)
+    vx, vy, vz = (float(c) for c in velocity)  # type: ignore[union-attr]
     a_xy, climb = command_world(u, yaw, model)
     # Where the command is taking the slave over the next reaction time.
-    step = v * model.reaction_s
-    step[:2] += 0.5 * a_xy * model.reaction_s**2
-    step[2] = climb * model.reaction_s
-    for name, other in others:
-        r = np.asarray(other, dtype=np.float64) - p
-        dist = float(np.linalg.norm(r))
-        if dist >= min_separation_m:
-            continue
-        if dist < 1e-9 or float(np.dot(step, r)) > 0.0 or float(np.dot(v, r)) > 0.0:
+    t = model.reaction_s
+    sx = vx * t + 0.5 * float(a_xy[0]) * t * t
+    sy = vy * t + 0.5 * float(a_xy[1]) * t * t
+    sz = climb * t
+    for name, rx, ry, rz, dist in near:
+        toward_step = sx * rx + sy * ry + sz * rz > 0.0
+        toward_now = vx * rx + vy * ry + vz * rz > 0.0
+        if dist < 1e-9 or toward_step or toward_now:
             return f"separation: {name} at {dist:.2f} m (< {min_separation_m:.2f} m)"
     return ""
 

@@ -2,8 +2,10 @@
 
 Subscriptions (all through one Zenoh session):
 
-* ``wingman/bodies/*/pose`` - the slave's own pose, its master's, and every
-  other body's for the separation guard;
+* ``wingman/mocap/frame`` - every body of each mocap frame: the slave's own
+  pose, its master's, and every other body's for the separation guard (one
+  message per frame, so the own and the master pose arrive together and are
+  decoded at once);
 * ``wingman/drones/{id}/telemetry`` - whether the drone is flying;
 * ``wingman/drones/*/formation/status`` - the master drone's state, if the
   master is a drone (a holding master makes its slaves hold);
@@ -12,14 +14,15 @@ Subscriptions (all through one Zenoh session):
 Publications: ``wingman/drones/{id}/cmd`` (``FlightCommand``, source
 ``controller``) and ``wingman/drones/{id}/formation/status``.
 
-A command is computed in the pose callback itself, the moment both the own and
-the master pose of a new mocap frame are in (the second of the two to arrive),
-at most ``control_rate_hz`` times a second (:class:`~.pacing.Pacer`); it
-carries that frame's ``frame_seq``. Poses of two different frames are never
-paired. A
-20 ms timer evaluates the failsafes when poses stop coming, keeps hover and
-land commands going at the control rate and publishes the status at least
-every 200 ms. With no assignment the controller is idle and sends no command.
+A command is computed in the frame callback itself, the moment a new mocap
+frame holding both the own and the master pose is in, at most
+``control_rate_hz`` times a second (:class:`~.pacing.Pacer`); it carries that
+frame's ``frame_seq``. Poses of two different frames are never paired: a frame
+without one of the two (an occluded body) gives no command, and the failsafes
+take over once the missing pose is older than ``stale_after_ms``. A 20 ms
+timer evaluates the failsafes when poses stop coming, keeps hover and land
+commands going at the control rate and publishes the status at least every
+200 ms. With no assignment the controller is idle and sends no command.
 """
 
 from __future__ import annotations
@@ -53,6 +56,7 @@ from shared.models import (
     FormationAssignment,
     FormationState,
     FormationStatus,
+    MocapFrame,
     Telemetry,
 )
 
@@ -145,7 +149,7 @@ class Controller:
     def start(self) -> None:
         """Subscribe, fetch the assignment and start the timer."""
         keys = self.bus.keys
-        self.bus.subscribe(keys.body_pose("*"), BodyPose, self.on_pose)
+        self.bus.subscribe(keys.mocap_frame(), MocapFrame, self.on_frame)
         self.bus.subscribe(keys.telemetry(self.id), Telemetry, self.on_telemetry)
         self.bus.subscribe(keys.formation_status("*"), FormationStatus, self.on_status)
         self.assignments.start(self.bus)
@@ -168,27 +172,30 @@ class Controller:
 
     # ----------------------------------------------------------- inputs
 
-    def on_pose(self, pose: BodyPose) -> None:
-        """Every body's pose: store it; the own and master poses may trigger a command."""
+    def on_frame(self, frame: MocapFrame) -> None:
+        """A mocap frame: store every body's pose; with the own or master pose, tick."""
         now = self._clock()
         with self._lock:
-            self._poses[pose.body] = (pose, now)
-            self._latest_frame = pose.frame_seq
             master_id = self._assignment.spec.master if self._assignment else None
-            if pose.body == self.id:
-                self._own.note(now, pose.tracked, pose.frame_seq, pose.quality)
-                if pose.tracked and self._tracker is not None:
-                    self._tracker.observe_own(pose)
-            elif pose.body == master_id and self._master is not None:
-                self._master.note(now, pose.tracked, pose.frame_seq, pose.quality)
-                if pose.tracked and self._tracker is not None:
-                    try:
-                        self._tracker.observe_master(pose)
-                    except GeometryError as err:
-                        self._count_geometry(err)
-            else:
-                return
-            self.tick(frame=True, now=now)
+            relevant = False
+            for pose in frame.bodies:
+                self._poses[pose.body] = (pose, now)
+                if pose.body == self.id:
+                    relevant = True
+                    self._own.note(now, pose.tracked, pose.frame_seq, pose.quality)
+                    if pose.tracked and self._tracker is not None:
+                        self._tracker.observe_own(pose)
+                elif pose.body == master_id and self._master is not None:
+                    relevant = True
+                    self._master.note(now, pose.tracked, pose.frame_seq, pose.quality)
+                    if pose.tracked and self._tracker is not None:
+                        try:
+                            self._tracker.observe_master(pose)
+                        except GeometryError as err:
+                            self._count_geometry(err)
+            self._latest_frame = frame.frame_seq
+            if relevant:
+                self.tick(frame=True, now=now)
 
     def on_telemetry(self, t: Telemetry) -> None:
         """The drone's telemetry."""

@@ -242,67 +242,72 @@ class DefaultLaw:
 
     # ------------------------------------------------------------------ model
 
-    def _tilt_refs(self, cmd: _Flight, s: _Sim) -> tuple[float, float, float, float]:
-        """pitch, roll, climb-rate and yaw-rate references the drone follows under ``cmd``."""
-        m = self.params.model
-        if not cmd.hover:
-            u = cmd.u
-            return (
-                u[0] * m.tilt_per_unit_rad,
-                u[1] * m.tilt_per_unit_rad,
-                u[2] * m.vz_per_unit_mps,
-                u[3] * m.yaw_rate_per_unit_rps,
-            )
-        # The drone's own brake: the velocity decays with hover_brake_tau_s.
-        k = 1.0 / m.drag_tau_s - 1.0 / m.hover_brake_tau_s
-        ax, ay = k * s.vx, k * s.vy
-        c, sn = math.cos(s.yaw), math.sin(s.yaw)
-        lim = m.tilt_per_unit_rad
-        pitch = _clip(math.atan((c * ax + sn * ay) / G), lim)
-        roll = _clip(math.atan((-sn * ax + c * ay) / G), lim)
-        return pitch, roll, 0.0, 0.0
-
-    def _advance(self, s: _Sim, cmd: _Flight, h: float, move: bool) -> None:
-        """Integrate the model over ``h`` s under ``cmd``; ``move`` also integrates motion."""
-        m = self.params.model
-        pitch_ref, roll_ref, vz_ref, rate_ref = self._tilt_refs(cmd, s)
-        h = round(h, 6)
-        k_tilt = _decay(h, m.tilt_tau_s)
-        s.pitch += (pitch_ref - s.pitch) * k_tilt
-        s.roll += (roll_ref - s.roll) * k_tilt
-        s.rate += (rate_ref - s.rate) * _decay(h, m.yaw_tau_s)
-        if not move:
-            return
-        s.vz += (vz_ref - s.vz) * _decay(h, m.vz_tau_s)
-        c, sn = math.cos(s.yaw), math.sin(s.yaw)
-        abx, aby = G * math.tan(s.pitch), G * math.tan(s.roll)
-        s.vx += (c * abx - sn * aby - s.vx / m.drag_tau_s) * h
-        s.vy += (sn * abx + c * aby - s.vy / m.drag_tau_s) * h
-        s.dx += s.vx * h
-        s.dy += s.vy * h
-        s.dz += s.vz * h
-        s.yaw += s.rate * h
-
     def _replay(self, s: _Sim, t0: float, t1: float, move: bool, consume: bool) -> _Flight:
-        """Run the model from ``t0`` to ``t1`` through the commands in flight."""
+        """Run the model from ``t0`` to ``t1`` through the commands in flight.
+
+        Integrates in steps of at most ``_MODEL_STEP_S``, split where a command
+        takes effect. ``move`` also integrates the motion (velocity, position,
+        yaw); without it only the tilt and the yaw rate follow their references.
+        ``consume`` drops the commands that took effect and keeps the last of
+        them in force. Each lag is discretised exactly (``1 - exp(-h/τ)``).
+
+        This runs several times per control step, so it works on local floats.
+        """
+        m = self.params.model
+        tilt_unit, vz_unit = m.tilt_per_unit_rad, m.vz_per_unit_mps
+        rate_unit = m.yaw_rate_per_unit_rps
+        drag, tilt_tau, yaw_tau, vz_tau = m.drag_tau_s, m.tilt_tau_s, m.yaw_tau_s, m.vz_tau_s
+        # The hover's references: the drone's own brake decays the velocity with
+        # hover_brake_tau_s; the tilt that does it is a = k·v, in the body frame.
+        brake_k = 1.0 / m.drag_tau_s - 1.0 / m.hover_brake_tau_s
+        pitch, roll, rate, yaw = s.pitch, s.roll, s.rate, s.yaw
+        vx, vy, vz, dx, dy, dz = s.vx, s.vy, s.vz, s.dx, s.dy, s.dz
+        cos, sin, tan, atan = math.cos, math.sin, math.tan, math.atan
         cmd = self._in_force
-        flights = list(self._flights)
+        flights = self._flights
+        n = len(flights)
         i = 0
         t = t0
         while t < t1 - 1e-12:
-            while i < len(flights) and flights[i].apply_at_s <= t + 1e-12:
+            while i < n and flights[i].apply_at_s <= t + 1e-12:
                 cmd = flights[i]
                 i += 1
-            nxt = flights[i].apply_at_s if i < len(flights) else math.inf
-            h = min(_MODEL_STEP_S, t1 - t, max(nxt - t, 1e-6))
-            self._advance(s, cmd, h, move)
-            t += h
-        while i < len(flights) and flights[i].apply_at_s <= t1 + 1e-12:
+            nxt = flights[i].apply_at_s if i < n else math.inf
+            step = min(_MODEL_STEP_S, t1 - t, max(nxt - t, 1e-6))
+            h = round(step, 6)  # the lags' decay is cached by h
+            if cmd.hover:
+                ax, ay = brake_k * vx, brake_k * vy
+                c, sn = cos(yaw), sin(yaw)
+                pitch_ref = min(tilt_unit, max(-tilt_unit, atan((c * ax + sn * ay) / G)))
+                roll_ref = min(tilt_unit, max(-tilt_unit, atan((-sn * ax + c * ay) / G)))
+                vz_ref = rate_ref = 0.0
+            else:
+                u = cmd.u
+                pitch_ref, roll_ref = u[0] * tilt_unit, u[1] * tilt_unit
+                vz_ref, rate_ref = u[2] * vz_unit, u[3] * rate_unit
+            k_tilt = _decay(h, tilt_tau)
+            pitch += (pitch_ref - pitch) * k_tilt
+            roll += (roll_ref - roll) * k_tilt
+            rate += (rate_ref - rate) * _decay(h, yaw_tau)
+            if move:
+                vz += (vz_ref - vz) * _decay(h, vz_tau)
+                c, sn = cos(yaw), sin(yaw)
+                abx, aby = G * tan(pitch), G * tan(roll)
+                vx += (c * abx - sn * aby - vx / drag) * h
+                vy += (sn * abx + c * aby - vy / drag) * h
+                dx += vx * h
+                dy += vy * h
+                dz += vz * h
+                yaw += rate * h
+            t += step
+        while i < n and flights[i].apply_at_s <= t1 + 1e-12:
             cmd = flights[i]
             i += 1
+        s.pitch, s.roll, s.rate, s.yaw = pitch, roll, rate, yaw
+        s.vx, s.vy, s.vz, s.dx, s.dy, s.dz = vx, vy, vz, dx, dy, dz
         if consume:
             for _ in range(i):
-                self._flights.popleft()
+                flights.popleft()
             self._in_force = cmd
         return cmd
 

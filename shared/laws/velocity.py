@@ -93,7 +93,10 @@ class VelocityEstimator:
             frame_seq: the mocap frame number, if known; a repeat is ignored.
         """
         try:
-            x, y, z = (float(v) for v in np.asarray(position, dtype=np.float64).reshape(3))
+            if type(position) is tuple:  # the hot path: plain floats
+                x, y, z = (float(v) for v in position)
+            else:
+                x, y, z = (float(v) for v in np.asarray(position, dtype=np.float64).reshape(3))
         except (TypeError, ValueError):
             self.ignored += 1
             return

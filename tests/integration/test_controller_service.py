@@ -310,7 +310,7 @@ def test_malformed_input_is_dropped(
         world.assign("d1", SPEC)
         wait_for(lambda: any(c.mode == "move" for c in world.commands("d1")), what="a move")
         for payload in (b"junk", b'{"v":1}', b'{"body":"d1","position":[NaN,0,0]}'):
-            bus.session.put(bus.keys.body_pose("d1"), payload)
+            bus.session.put(bus.keys.mocap_frame(), payload)
             bus.session.put(bus.keys.formation("d1"), payload)
             bus.session.put(bus.keys.telemetry("d1"), payload)
         since = time.monotonic_ns()

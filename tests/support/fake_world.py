@@ -1,6 +1,7 @@
 """A scripted world for controller tests: poses, telemetry and assignments over real Zenoh.
 
-The test owns a :class:`FakeWorld`: it publishes every body's ``BodyPose`` at a
+The test owns a :class:`FakeWorld`: it publishes, as mocap ingestion does, a
+``MocapFrame`` with every visible body and then each body's ``BodyPose`` at a
 mocap rate from a background thread (positions set by the test, no dynamics),
 the drone's ``Telemetry``, and assignments; and it records every
 ``FlightCommand`` and ``FormationStatus`` that comes back, with the monotonic
@@ -22,6 +23,7 @@ from shared.models import (
     FormationAssignment,
     FormationSpec,
     FormationStatus,
+    MocapFrame,
     Telemetry,
 )
 
@@ -166,6 +168,7 @@ class FakeWorld:
     def _run_mocap(self) -> None:
         period = 1.0 / self.rate_hz
         pubs: dict[str, object] = {}
+        frames = self.bus.publisher(self.bus.keys.mocap_frame())
         next_t = time.monotonic()
         while not self._stop.is_set():
             next_t += period
@@ -176,10 +179,12 @@ class FakeWorld:
                     names = [n for n, b in self.bodies.items() if b.visible]
                 stamp = time.time_ns()
                 self.sent_frames[seq] = time.monotonic_ns()
-                for name in names:
-                    if name not in pubs:
-                        pubs[name] = self.bus.publisher(self.bus.keys.body_pose(name))
-                    pubs[name].put(self.pose(name, seq, stamp))  # type: ignore[attr-defined]
+                poses = [self.pose(name, seq, stamp) for name in names]
+                frames.put(MocapFrame(frame_seq=seq, stamp_ns=stamp, source="fake", bodies=poses))
+                for pose in poses:
+                    if pose.body not in pubs:
+                        pubs[pose.body] = self.bus.publisher(self.bus.keys.body_pose(pose.body))
+                    pubs[pose.body].put(pose)  # type: ignore[attr-defined]
             delay = next_t - time.monotonic()
             if delay > 0:
                 self._stop.wait(delay)

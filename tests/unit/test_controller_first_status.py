@@ -23,6 +23,7 @@ from shared.models import (
     FormationAssignment,
     FormationSpec,
     FormationStatus,
+    MocapFrame,
     Telemetry,
 )
 
@@ -74,8 +75,13 @@ def test_no_status_before_the_first_result_of_an_assignment() -> None:
     statuses: list[FormationStatus] = bus.sent[bus.keys.formation_status("d1")]
 
     def frame(seq: int) -> None:
-        controller.on_pose(_pose("pointer", seq, (0.0, 0.0, 1.0), 0.0, "+x"))
-        controller.on_pose(_pose("d1", seq, (0.0, 1.0, 1.0), -math.pi / 2, "+y"))
+        poses = [
+            _pose("pointer", seq, (0.0, 0.0, 1.0), 0.0, "+x"),
+            _pose("d1", seq, (0.0, 1.0, 1.0), -math.pi / 2, "+y"),
+        ]
+        controller.on_frame(
+            MocapFrame(frame_seq=seq, stamp_ns=poses[0].stamp_ns, source="test", bodies=poses)
+        )
 
     controller.on_telemetry(Telemetry(drone="d1", stamp_ns=time.time_ns(), flying=True, link="ok"))
     frame(1)

@@ -1,7 +1,7 @@
 """The controller pairs the own and the master pose of one mocap frame, never of two.
 
-Driven in process with a stub bus: poses are fed to ``on_pose`` in the order
-the test chooses, and the commands it would publish are recorded.
+Driven in process with a stub bus: frames holding the bodies the test chooses
+are fed to ``on_frame``, and the commands it would publish are recorded.
 """
 
 from __future__ import annotations
@@ -13,7 +13,14 @@ from services.controller.loop import Controller
 from shared.fleet import Fleet
 from shared.geometry import segment_from_pose
 from shared.keys import Keys
-from shared.models import BodyPose, FlightCommand, FormationAssignment, FormationSpec, Telemetry
+from shared.models import (
+    BodyPose,
+    FlightCommand,
+    FormationAssignment,
+    FormationSpec,
+    MocapFrame,
+    Telemetry,
+)
 
 
 class Recorder:
@@ -71,21 +78,27 @@ def test_a_command_waits_for_both_poses_of_its_frame() -> None:
     def moves() -> list[int]:
         return [x.frame_seq for x in sent if x.mode == "move"]  # type: ignore[attr-defined]
 
-    def frame(seq: int, order: tuple[str, ...]) -> None:
-        for body in order:
-            clock[0] += 2_000_000
-            if body == "d1":
-                c.on_pose(pose("d1", seq, (0.0, 1.5, 1.0), -math.pi / 2, "+y"))
-            else:
-                c.on_pose(pose("pointer", seq, (0.0, 0.0, 1.0), 0.0, "+x"))
+    def frame(seq: int, bodies: tuple[str, ...]) -> None:
+        clock[0] += 10_000_000
+        poses = [
+            pose("d1", seq, (0.0, 1.5, 1.0), -math.pi / 2, "+y")
+            if body == "d1"
+            else pose("pointer", seq, (0.0, 0.0, 1.0), 0.0, "+x")
+            for body in bodies
+        ]
+        c.on_frame(
+            MocapFrame(frame_seq=seq, stamp_ns=10**18 + seq * 10**7, source="t", bodies=poses)
+        )
 
-    frame(1, ("d1", "pointer"))  # (before the pointer's first pose: hover)
+    frame(1, ("d1", "pointer"))
     assert moves() == [1]
-    frame(2, ("pointer",))  # d1's pose of frame 2 is late: no command from frames 1 and 2
+    frame(2, ("pointer",))  # d1 missing from frame 2: its pose of frame 1 is not paired
     assert moves() == [1]
-    frame(2, ("d1",))
-    frame(3, ("pointer", "d1"))  # either order
-    assert moves() == [1, 2, 3]
-    frame(2, ("d1", "pointer"))  # an old frame delivered late: nothing new
-    assert moves() == [1, 2, 3]
+    frame(3, ("d1",))  # the pointer missing from frame 3: nor is the pointer's of frame 2
+    assert moves() == [1]
+    frame(4, ("pointer", "d1"))  # either order within the frame
+    frame(5, ("d1", "pointer"))
+    assert moves() == [1, 4, 5]
+    frame(3, ("d1", "pointer"))  # an old frame delivered late: nothing new
+    assert moves() == [1, 4, 5]
     assert all(isinstance(x, FlightCommand) for x in sent)
