@@ -133,8 +133,8 @@ def test_up_sim_flies_restarts_a_killed_controller_and_leaves_nothing(
         )
 
         before = ps(env)["services"]["controller-d1"]
+        killed_at = time.time()
         os.kill(before["pid"], signal.SIGKILL)
-        killed_at = time.monotonic()
 
         def restarted() -> dict[str, Any] | None:
             now = ps(env).get("services", {}).get("controller-d1", {})
@@ -142,7 +142,8 @@ def test_up_sim_flies_restarts_a_killed_controller_and_leaves_nothing(
             return now if new else None
 
         after = wait_for(restarted, timeout=10, interval=0.05, what="controller-d1 restarted")
-        assert time.monotonic() - killed_at <= 2.0
+        # The launcher's own start stamp, not when this poll (a `wingman ps` each) saw it.
+        assert after["started_at"] - killed_at <= 2.0
         assert after["restarts"] == before["restarts"] + 1
 
         right = left.model_copy(update={"side": "right"})
