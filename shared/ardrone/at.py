@@ -100,6 +100,11 @@ class PcmdFlag(IntFlag):
     """``ARDRONE_MAGNETO_CMD_ENABLE``: magnetometer ("absolute") piloting."""
 
 
+_PROGRESSIVE = int(PcmdFlag.PROGRESSIVE)
+_COMBINED_YAW = int(PcmdFlag.COMBINED_YAW)
+_ABSOLUTE_CONTROL = int(PcmdFlag.ABSOLUTE_CONTROL)
+
+
 class ControlMode(IntEnum):
     """First argument of AT*CTRL (``ARDRONE_CONTROL_MODE`` in ardrone_api.h)."""
 
@@ -132,7 +137,7 @@ def float_to_int32(value: float) -> int:
     Raises:
         CodecError: ``value`` is NaN, infinite or too large for float32.
     """
-    if isinstance(value, bool) or not isinstance(value, int | float):
+    if type(value) is not float and (isinstance(value, bool) or not isinstance(value, int | float)):
         raise CodecError(CODEC, f"float argument must be a number, got {type(value).__name__}")
     try:
         number = float(value)
@@ -222,11 +227,14 @@ def _expect(name: str, args: Sequence[_Arg], kinds: str, optional: int = 0) -> N
 
 
 def _flag_value(progressive: bool, combined_yaw: bool, absolute_control: bool) -> int:
-    """The PCMD / PCMD_MAG ``flag`` of these bits (the inverse of :func:`_flag_bits`)."""
+    """The PCMD / PCMD_MAG ``flag`` of these bits (the inverse of :func:`_flag_bits`).
+
+    Plain ints (every PCMD sent goes through here; IntFlag's ``|`` is slow).
+    """
     return (
-        (PcmdFlag.PROGRESSIVE if progressive else 0)
-        | (PcmdFlag.COMBINED_YAW if combined_yaw else 0)
-        | (PcmdFlag.ABSOLUTE_CONTROL if absolute_control else 0)
+        (_PROGRESSIVE if progressive else 0)
+        | (_COMBINED_YAW if combined_yaw else 0)
+        | (_ABSOLUTE_CONTROL if absolute_control else 0)
     )
 
 
