@@ -145,11 +145,21 @@ def wrap_angle(angle: float) -> float:
     Raises:
         GeometryError: the angle is NaN or infinite.
     """
-    a = _finite_real(angle, "angle")
-    r = math.remainder(a, _TWO_PI)  # in [-π, π]
+    return _wrap(_finite_real(angle, "angle"))
+
+
+def _wrap(angle: float) -> float:
+    """:func:`wrap_angle` of a float known to be finite."""
+    r = math.remainder(angle, _TWO_PI)  # in [-π, π]
     if r <= -math.pi:
         r += _TWO_PI
     return r
+
+
+def _all_finite(values: tuple[float, ...]) -> bool:
+    """Whether every value is finite: one sum when they are (a NaN or an infinity, or
+    an overflow, makes the sum non-finite), a look at each only when it is not."""
+    return math.isfinite(sum(values)) or all(math.isfinite(v) for v in values)
 
 
 Segment6 = tuple[float, float, float, float, float, float]
@@ -166,10 +176,8 @@ def _segment_floats(segment: object, name: str) -> Segment6:
         first, second = segment
         if type(first) is tuple and type(second) is tuple and len(first) == len(second) == 3:
             values = first + second
-            if all(type(v) is float for v in values):
-                isfinite = math.isfinite
-                if all(isfinite(v) for v in values):
-                    return values  # type: ignore[return-value]
+            if all(type(v) is float for v in values) and _all_finite(values):
+                return values  # type: ignore[return-value]
     try:
         arr = np.array(segment, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -245,7 +253,7 @@ class FormationShape:
 
 
 def _finite_all(values: tuple[float, ...], what: str) -> None:
-    if not all(math.isfinite(v) for v in values):
+    if not _all_finite(values):
         raise GeometryError(f"{what} is not finite (coordinates too large to compute with)")
 
 
@@ -266,7 +274,9 @@ def _goal(
 
 
 def _frozen_array(values: tuple[float, ...], shape: tuple[int, ...]) -> FloatArray:
-    arr = np.array(values, dtype=np.float64).reshape(shape)
+    arr = np.array(values)
+    if arr.shape != shape:
+        arr = arr.reshape(shape)
     arr.setflags(write=False)
     return arr
 
@@ -355,9 +365,9 @@ def formation_error(
         raise GeometryError("translation T is too long to compute with")
 
     # Signed angle from the slave's direction e to the goal direction d.
-    theta = wrap_angle(math.atan2(ex * dy - ey * dx, ex * dx + ey * dy))
-    omega = wrap_angle(math.atan2(dy, dx))
-    psi = wrap_angle(math.atan2(ey, ex) - axis_angle)
+    theta = _wrap(math.atan2(ex * dy - ey * dx, ex * dx + ey * dy))
+    omega = _wrap(math.atan2(dy, dx))
+    psi = _wrap(math.atan2(ey, ex) - axis_angle)
 
     c, sn = math.cos(psi), math.sin(psi)
     body = (c * tx + sn * ty, -sn * tx + c * ty, tz)

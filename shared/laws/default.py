@@ -203,7 +203,8 @@ def _clip(x: float, lim: float = 1.0) -> float:
 
 def _finite3(v: npt.ArrayLike, name: str) -> tuple[float, float, float]:
     try:
-        x, y, z = (float(c) for c in v)  # type: ignore[union-attr]
+        x, y, z = v.tolist() if isinstance(v, np.ndarray) else v  # type: ignore[misc]
+        x, y, z = float(x), float(y), float(z)
     except (TypeError, ValueError):
         raise GeometryError(f"{name} must be 3 numbers, got {v!r}") from None
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
@@ -350,7 +351,8 @@ class DefaultLaw:
         dist = float(error.distance_m)
         dt = float(dt)
         w_goal = float(goal_yaw_rate)
-        if not all(math.isfinite(x) for x in (theta, psi, dist, dt, w_goal)):
+        scalars = (theta, psi, dist, dt, w_goal)
+        if not math.isfinite(sum(scalars)) and not all(math.isfinite(x) for x in scalars):
             raise GeometryError(
                 f"θ, ψ, |T|, dt and goal yaw rate must be finite: {theta, psi, dist, dt, w_goal}"
             )
@@ -359,12 +361,15 @@ class DefaultLaw:
         # 0. The goal's acceleration: filtered difference of its velocity.
         if self._goal_v is not None and dt > 0:
             k = _decay(round(dt, 6), p.goal_accel_tau_s) if p.goal_accel_tau_s > 0 else 1.0
-            self._goal_a = tuple(  # type: ignore[assignment]
-                a + ((g - g0) / dt - a) * k
-                for a, g, g0 in zip(self._goal_a, (gx, gy, gz), self._goal_v, strict=True)
+            (ax0, ay0, az0), (gx0, gy0, gz0) = self._goal_a, self._goal_v
+            self._goal_a = (
+                ax0 + ((gx - gx0) / dt - ax0) * k,
+                ay0 + ((gy - gy0) / dt - ay0) * k,
+                az0 + ((gz - gz0) / dt - az0) * k,
             )
         self._goal_v = (gx, gy, gz)
-        agx, agy, agz = (p.goal_accel_ff * a for a in self._goal_a)
+        k_ff = p.goal_accel_ff
+        agx, agy, agz = k_ff * self._goal_a[0], k_ff * self._goal_a[1], k_ff * self._goal_a[2]
 
         # 1. Bring the modelled tilt and yaw rate up to now.
         state = _Sim(vmx, vmy, 0.0, self._pitch, self._roll, psi, self._rate)
