@@ -155,8 +155,8 @@ class Publisher(Generic[M]):
         self._publisher = publisher
 
     def put(self, message: M) -> None:
-        """Serialise and send ``message``."""
-        self._publisher.put(message.model_dump_json().encode(), encoding=JSON)
+        """Serialise and send ``message`` (the publisher was declared with the JSON encoding)."""
+        self._publisher.put(message.__pydantic_serializer__.to_json(message))
 
 
 @dataclass
@@ -240,16 +240,15 @@ class Bus:
         """Call ``callback`` with each valid ``model`` on ``key``; drop and count the rest."""
 
         def on_sample(sample: zenoh.Sample) -> None:
-            key_str = str(sample.key_expr)
             try:
                 message = decode(model, sample.payload.to_bytes())
             except ValidationError as err:
-                self.dropped.drop(key_str, _short(err))
+                self.dropped.drop(str(sample.key_expr), _short(err))
                 return
             try:
                 callback(message)
             except Exception:
-                log.exception("callback for %s failed", key_str)
+                log.exception("callback for %s failed", sample.key_expr)
 
         sub = self.session.declare_subscriber(key, on_sample)
         self._entities.append(sub)

@@ -73,10 +73,16 @@ Clock = Callable[[], int]
 
 
 def _finite_u(u: object) -> tuple[float, float, float, float]:
-    vals = tuple(float(x) for x in np.asarray(u, dtype=np.float64).reshape(4))
-    if not all(math.isfinite(x) for x in vals):
-        raise GeometryError(f"non-finite command {vals}")
-    return tuple(min(1.0, max(-1.0, x)) for x in vals)  # type: ignore[return-value]
+    """The law's command as four floats, each clipped to [-1, 1]; refuses NaN and inf."""
+    ux, uy, uz, uyaw = np.asarray(u, dtype=np.float64).reshape(4).tolist()
+    if not (math.isfinite(ux) and math.isfinite(uy) and math.isfinite(uz) and math.isfinite(uyaw)):
+        raise GeometryError(f"non-finite command {(ux, uy, uz, uyaw)}")
+    return (
+        min(1.0, max(-1.0, ux)),
+        min(1.0, max(-1.0, uy)),
+        min(1.0, max(-1.0, uz)),
+        min(1.0, max(-1.0, uyaw)),
+    )
 
 
 class Controller:
