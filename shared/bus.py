@@ -235,11 +235,23 @@ class Bus:
         self.session.put(key, message.model_dump_json().encode(), encoding=JSON)
 
     def subscribe(
-        self, key: str, model: type[M], callback: Callable[[M], None]
+        self,
+        key: str,
+        model: type[M],
+        callback: Callable[[M], None],
+        *,
+        only: Callable[[str], bool] | None = None,
     ) -> zenoh.Subscriber:
-        """Call ``callback`` with each valid ``model`` on ``key``; drop and count the rest."""
+        """Call ``callback`` with each valid ``model`` on ``key``; drop and count the rest.
+
+        ``only``, if given, is asked first with each sample's key: a sample it
+        refuses is ignored without being decoded (a wildcard subscription of
+        which one key matters now).
+        """
 
         def on_sample(sample: zenoh.Sample) -> None:
+            if only is not None and not only(str(sample.key_expr)):
+                return
             try:
                 message = decode(model, sample.payload.to_bytes())
             except ValidationError as err:

@@ -131,6 +131,9 @@ class Controller:
         self._master: PoseWatch | None = None
         self._drone: DroneView | None = None
         self._master_status: tuple[FormationState, int] | None = None
+        #: The master drone's status key (None: idle, or the master is not a drone):
+        #: every controller's status matches the subscription; only this one is decoded.
+        self._master_status_key: str | None = None
         self._assignment: FormationAssignment | None = None
         self._tracker: FormationTracker | None = None
         self._computed_frame = -1
@@ -157,7 +160,12 @@ class Controller:
         keys = self.bus.keys
         self.bus.subscribe(keys.mocap_frame(), MocapFrame, self.on_frame)
         self.bus.subscribe(keys.telemetry(self.id), Telemetry, self.on_telemetry)
-        self.bus.subscribe(keys.formation_status("*"), FormationStatus, self.on_status)
+        self.bus.subscribe(
+            keys.formation_status("*"),
+            FormationStatus,
+            self.on_status,
+            only=lambda key: key == self._master_status_key,
+        )
         self.assignments.start(self.bus)
         self._timer = threading.Thread(target=self._run_timer, name="controller-timer", daemon=True)
         self._timer.start()
@@ -239,6 +247,10 @@ class Controller:
         self._computed_frame = -1
         self._last_result = None
         self._master_status = None
+        master_id = current.spec.master if current is not None else None
+        self._master_status_key = (
+            self.bus.keys.formation_status(master_id) if master_id in self._drones else None
+        )
         if current is None:
             self._tracker = None
             self._master = None
