@@ -140,15 +140,13 @@ class FormationTracker:
         The goal is fixed in the master's frame, so its velocity is the master
         midpoint's plus ω × (goal - midpoint).
         """
-        v = self._master_mid.velocity()
+        vx, vy, vz = self._master_mid.velocity().tolist()
         w = self._heading.rate()
         (x1, y1, _), (x2, y2, _) = master.segment
-        goal = error.goal
-        rx = (goal[0][0] + goal[1][0]) / 2 - (x1 + x2) / 2
-        ry = (goal[0][1] + goal[1][1]) / 2 - (y1 + y2) / 2
-        v[0] -= w * ry
-        v[1] += w * rx
-        return v, w
+        (gx1, gy1, _), (gx2, gy2, _) = error.goal.tolist()
+        rx = (gx1 + gx2) / 2 - (x1 + x2) / 2
+        ry = (gy1 + gy2) / 2 - (y1 + y2) / 2
+        return np.array((vx - w * ry, vy + w * rx, vz)), w
 
     def step(self, own: BodyPose, master: BodyPose) -> TrackResult:
         """The command for the latest poses (raises GeometryError if degenerate)."""

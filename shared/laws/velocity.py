@@ -135,10 +135,14 @@ class VelocityEstimator:
         return len(self._samples) >= self.params.min_samples
 
     def velocity(self) -> FloatArray:
-        """The least-squares velocity, m/s, world, shape (3,); zeros until ready."""
+        """The least-squares velocity, m/s, world, shape (3,), read-only; zeros until ready.
+
+        Computed once per new sample (the controller asks for it several times
+        per frame) on plain floats.
+        """
         if self._cached is not None:
-            return self._cached.copy()
-        out = np.zeros(3)
+            return self._cached
+        vx = vy = vz = 0.0
         if self.ready:
             # One pass: slope = Σ(t - t̄)(x - x̄) / Σ(t - t̄)².
             # Relative to the newest sample, so that the sums do not cancel.
@@ -158,8 +162,10 @@ class VelocityEstimator:
                 stz += t * z
             var = stt - st * st / n
             if var > 1e-15:
-                out[0] = (stx - st * sx / n) / var
-                out[1] = (sty - st * sy / n) / var
-                out[2] = (stz - st * sz / n) / var
+                vx = (stx - st * sx / n) / var
+                vy = (sty - st * sy / n) / var
+                vz = (stz - st * sz / n) / var
+        out = np.array((vx, vy, vz))
+        out.setflags(write=False)
         self._cached = out
-        return out.copy()
+        return out
