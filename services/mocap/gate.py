@@ -60,6 +60,10 @@ class Verdict(NamedTuple):
     measured_ns: int
 
 
+#: What ``Verdict(...)`` calls once its Python-level ``__new__`` has packed the fields.
+_new_verdict = tuple.__new__
+
+
 @dataclass(slots=True)
 class _Body:
     position: Vec3 | None = None
@@ -114,22 +118,45 @@ class Gate:
 
         Returns None only for a body that has never had a trusted reading and
         still has none: there is no pose to report for it.
+
+        This runs for every body of every frame (50 bodies at 1 kHz), so the
+        common case, a finite reading within reach of the last trusted one, is
+        written out inline: no ``_Body`` made per call, no ``reach()`` or
+        ``_trust()`` call, no ``max()``, and the Verdict made as ``Verdict()``
+        makes it, minus the Python-level ``__new__`` that NamedTuple adds (half
+        the cost). It computes exactly what those do; the rarer outcomes
+        (missing, non-finite, first reading, jump) take the general path.
         """
-        state = self._bodies.setdefault(body, _Body())
+        state = self._bodies.get(body)
+        if state is None:
+            state = self._bodies[body] = _Body()
         state.mentioned_ns = t_ns
-        missing = position is None or quaternion is None
-        pose = None if missing else finite_pose(position, quaternion)
+        pose = finite_pose(position, quaternion)
         if pose is None:
-            if not missing:
+            if position is not None and quaternion is not None:
                 self.nonfinite += 1
             state.candidate = None
             state.candidate_count = 0
             return self._untrusted(body, state, "stale")
         p, q = pose
-        if state.position is None:
-            return self._trust(body, state, p, q, t_ns)
-        if math.dist(p, state.position) <= self.config.reach(t_ns - state.trusted_ns):
-            return self._trust(body, state, p, q, t_ns)
+        last = state.position
+        if last is not None:
+            dt_ns = t_ns - state.trusted_ns
+            config = self.config
+            # config.reach(dt_ns), inline.
+            reach = config.max_speed_mps * (dt_ns if dt_ns > 0 else 0) / 1e9 + config.jump_margin_m
+            if math.dist(p, last) <= reach:
+                state.position, state.quaternion, state.trusted_ns = p, q, t_ns
+                if state.candidate is not None:
+                    state.candidate = None
+                    state.candidate_count = 0
+                state.quality = "ok"
+                return _new_verdict(Verdict, (body, p, q, True, "ok", t_ns))
+            return self._jump(body, state, p, q, t_ns)
+        return self._trust(body, state, p, q, t_ns)
+
+    def _jump(self, body: str, state: _Body, p: Vec3, q: Quat, t_ns: int) -> Verdict | None:
+        """A reading out of reach of the last trusted one: gate it, unless it has settled."""
         self.jumps += 1
         if state.candidate is not None and math.dist(p, state.candidate) <= self.config.reach(
             t_ns - state.candidate_ns
