@@ -8,20 +8,24 @@ With ``up_axis='z'`` (Vicon, Qualisys, Motive set to z up) nothing changes.
 
 This is ingestion's hot path (50 bodies at 1 kHz, ``bench/mocap_ingest.py``), so
 it works on plain floats (``shared.geometry``'s ``*_floats`` functions), and
-:func:`encode_body_pose` serialises plain data rather than building models;
+:func:`encode_body_poses` serialises plain data rather than building models;
 ``tests/mocap/test_frames.py`` checks that the bytes are exactly the models' JSON.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
-from typing import Literal
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Literal, get_args
 
+from pydantic import TypeAdapter
 from pydantic_core import to_json
+from typing_extensions import TypedDict  # pydantic needs it, not typing's, before Python 3.12
 
 from services.mocap.gate import Quat, Vec3, Verdict
-from shared.geometry import SegmentAxis, segment_from_pose_floats, yaw_from_quaternion_floats
+from shared.geometry import SegmentAxis, yaw_and_segment_floats
+from shared.models.base import Quaternion
+from shared.models.pose import PoseQuality
 
 UpAxis = Literal["y", "z"]
 
@@ -45,6 +49,12 @@ class BodySpec:
     mocap_name: str
     span_m: float
     axis: SegmentAxis
+    #: ``{"v":1,"body":"<id>",``: how every BodyPose of this body begins (see
+    #: :func:`encode_body_poses`), written once rather than per frame.
+    json_head: bytes = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "json_head", b'{"v":1,"body":' + to_json(self.id) + b",")
 
 
 def body_specs(fleet: object) -> list[BodySpec]:
@@ -53,30 +63,63 @@ def body_specs(fleet: object) -> list[BodySpec]:
     return [BodySpec(m.id, m.mocap_name, m.marker_span_m, m.segment_axis) for m in members]
 
 
-def encode_body_pose(spec: BodySpec, verdict: Verdict, frame_seq: int, stamp_ns: int) -> bytes:
-    """``BodyPose`` JSON for ``verdict`` (world frame; every number already finite).
+class _PoseNumbers(TypedDict):
+    """The run of BodyPose's fields between ``stamp_ns`` and ``tracked``, typed as in the model."""
 
-    Written by pydantic-core's serializer (the one ``model_dump_json`` uses) from
-    plain data, in the model's field order, so it is byte for byte the model's
-    JSON without building the model.
+    position: Vec3
+    quaternion: Quaternion
+    yaw: float
+    segment: tuple[Vec3, Vec3]
+
+
+#: pydantic-core's serializer for :class:`_PoseNumbers`, the same types as BodyPose's
+#: own fields; knowing them, it is about 10 % faster than the untyped ``to_json``.
+_NUMBERS_JSON = TypeAdapter(_PoseNumbers).serializer.to_json
+#: ``,"tracked":…,"quality":…}``: how a BodyPose ends, for each verdict's outcome.
+_TAILS: dict[tuple[bool, str], bytes] = {
+    (tracked, quality): b"," + to_json({"tracked": tracked, "quality": quality})[1:]
+    for tracked in (True, False)
+    for quality in get_args(PoseQuality)
+}
+
+
+def encode_body_pose(spec: BodySpec, verdict: Verdict, frame_seq: int, stamp_ns: int) -> bytes:
+    """``BodyPose`` JSON for ``verdict`` (see :func:`encode_body_poses`)."""
+    return encode_body_poses([(spec, verdict)], frame_seq, stamp_ns)[0]
+
+
+def encode_body_poses(
+    verdicts: Iterable[tuple[BodySpec, Verdict]], frame_seq: int, stamp_ns: int
+) -> list[bytes]:
+    """``BodyPose`` JSON for each body's verdict in one frame (world frame; every number finite).
+
+    Byte for byte the models' JSON (``model_dump_json``), without building the
+    models, and with as little as possible serialised per body, since this runs
+    for every body of every frame: the head (``v``, ``body``) is the spec's,
+    ``frame_seq`` and ``stamp_ns`` are written once for the whole frame, the
+    tail (``tracked``, ``quality``) is one of six constants, and only the
+    numbers go through pydantic-core's serializer, the one the models use (so
+    each float is written as the model writes it: shortest text that reads
+    back as the same float). Python's own float text (``repr``, as a
+    ``%r`` template would use) is about four times slower than that serializer
+    for the sixteen floats of a pose.
+
+    Every number is finite: the gate lets nothing else through, and a finite
+    pose has a finite yaw and segment.
     """
-    x, y, z = verdict.position
-    qx, qy, qz, qw = verdict.quaternion
-    yaw = yaw_from_quaternion_floats(qx, qy, qz, qw)
-    return to_json(
-        {
-            "v": 1,
-            "body": spec.id,
-            "frame_seq": frame_seq,
-            "stamp_ns": stamp_ns,
-            "position": verdict.position,
-            "quaternion": verdict.quaternion,
-            "yaw": yaw,
-            "segment": segment_from_pose_floats(x, y, z, yaw, spec.span_m, spec.axis),
-            "tracked": verdict.tracked,
-            "quality": verdict.quality,
-        }
-    )
+    stamp = b'"frame_seq":%d,"stamp_ns":%d,' % (frame_seq, stamp_ns)
+    numbers_json = _NUMBERS_JSON
+    tails = _TAILS
+    out = []
+    for spec, (_, position, quaternion, tracked, quality, _) in verdicts:
+        x, y, z = position
+        qx, qy, qz, qw = quaternion
+        yaw, segment = yaw_and_segment_floats(x, y, z, qx, qy, qz, qw, spec.span_m, spec.axis)
+        numbers = numbers_json(
+            {"position": position, "quaternion": quaternion, "yaw": yaw, "segment": segment}
+        )
+        out.append(b"".join((spec.json_head, stamp, numbers[1:-1], tails[tracked, quality])))
+    return out
 
 
 def encode_mocap_frame(

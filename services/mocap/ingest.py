@@ -17,7 +17,7 @@ from collections.abc import Callable, Mapping, Sequence
 from services.mocap.frames import (
     BodySpec,
     UpAxis,
-    encode_body_pose,
+    encode_body_poses,
     encode_mocap_frame,
     vendor_to_world,
 )
@@ -54,11 +54,12 @@ class Ingestor:
         publish_frame: PublishFrame,
     ) -> None:
         self.specs = list(specs)
-        self._by_name: dict[str, BodySpec] = {}
-        for spec in self.specs:
-            self._by_name[spec.id] = spec
-        for spec in self.specs:  # a rigid-body name wins over an id
-            self._by_name[spec.mocap_name] = spec
+        #: Rigid-body name (or body id) -> index in ``specs``.
+        self._slots: dict[str, int] = {}
+        for i, spec in enumerate(self.specs):
+            self._slots[spec.id] = i
+        for i, spec in enumerate(self.specs):  # a rigid-body name wins over an id
+            self._slots[spec.mocap_name] = i
         self.gate = gate
         self.source = source
         self.up_axis = up_axis
@@ -73,41 +74,46 @@ class Ingestor:
         self._intervals: deque[float] = deque(maxlen=WINDOW)
 
     def ingest(self, bodies: Mapping[str, tuple[object, object]], recv_ns: int) -> bytes:
-        """Gate and publish one frame received at ``recv_ns``; returns the MocapFrame JSON."""
+        """Gate and publish one frame received at ``recv_ns``; returns the MocapFrame JSON.
+
+        The MocapFrame is put first, then each body's BodyPose: controllers react
+        to the frame, so it should not wait behind a put per body.
+        """
         with self._lock:
             self._count(recv_ns)
             seq = self.frames
-            seen: dict[str, tuple[object, object]] = {}
+            # Each reading in the slot of its spec (so the specs' loop needs no lookup).
+            readings: list[tuple[object, object] | None] = [None] * len(self.specs)
+            slots = self._slots
             for name, pose in bodies.items():
-                spec = self._by_name.get(name)
-                if spec is None:
+                slot = slots.get(name)
+                if slot is None:
                     if name not in self.unknown:
                         self.unknown.add(name)
                         log.warning("rigid body %r is not in the fleet file; ignored", name)
                     continue
-                seen[spec.id] = pose
-            poses: list[tuple[str, bytes]] = []
-            for spec in self.specs:
-                raw = seen.get(spec.id)
+                readings[slot] = pose
+            observe = self.gate.observe
+            up_axis = self.up_axis
+            judged: list[tuple[BodySpec, Verdict]] = []
+            for spec, raw in zip(self.specs, readings, strict=True):
                 if raw is None:
-                    verdict = self.gate.observe(spec.id, None, None, recv_ns)
+                    verdict = observe(spec.id, None, None, recv_ns)
                 else:
-                    # A malformed reading becomes NaN, which the gate drops and counts.
-                    p, q = self._world(raw) or (_NAN3, _UNIT_Q)
-                    verdict = self.gate.observe(spec.id, p, q, recv_ns)
+                    try:
+                        p, q = vendor_to_world(raw[0], raw[1], up_axis)  # type: ignore[arg-type]
+                    except (TypeError, ValueError):
+                        # A malformed reading becomes NaN, which the gate drops and counts.
+                        p, q = _NAN3, _UNIT_Q
+                    verdict = observe(spec.id, p, q, recv_ns)
                 if verdict is not None:
-                    poses.append((spec.id, encode_body_pose(spec, verdict, seq, recv_ns)))
-            for body, payload in poses:
-                self._publish_pose(body, payload)
-            frame = encode_mocap_frame(seq, recv_ns, self.source, [p for _, p in poses])
+                    judged.append((spec, verdict))
+            poses = encode_body_poses(judged, seq, recv_ns)
+            frame = encode_mocap_frame(seq, recv_ns, self.source, poses)
             self._publish_frame(frame)
+            for (spec, _), payload in zip(judged, poses, strict=True):
+                self._publish_pose(spec.id, payload)
             return frame
-
-    def _world(self, raw: tuple[object, object]) -> tuple[tuple, tuple] | None:
-        try:
-            return vendor_to_world(raw[0], raw[1], self.up_axis)  # type: ignore[arg-type]
-        except (TypeError, ValueError):
-            return None
 
     def _count(self, recv_ns: int) -> None:
         self.frames += 1
@@ -122,14 +128,12 @@ class Ingestor:
     def tick(self, now_ns: int) -> list[bytes]:
         """Publish, as stale, the bodies no frame has mentioned lately (the stream stopped)."""
         with self._lock:
-            verdicts: list[Verdict] = self.gate.expire(now_ns)
             specs = {s.id: s for s in self.specs}
-            poses = [
-                (v.body, encode_body_pose(specs[v.body], v, self.frames, now_ns)) for v in verdicts
-            ]
-        for body, payload in poses:
-            self._publish_pose(body, payload)
-        return [payload for _, payload in poses]
+            judged = [(specs[v.body], v) for v in self.gate.expire(now_ns)]
+            payloads = encode_body_poses(judged, self.frames, now_ns)
+        for (spec, _), payload in zip(judged, payloads, strict=True):
+            self._publish_pose(spec.id, payload)
+        return payloads
 
     def status(self, now_ns: int) -> MocapStatus:
         """The counters now."""

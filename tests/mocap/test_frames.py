@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from services.mocap.frames import (
     BodySpec,
     encode_body_pose,
+    encode_body_poses,
     encode_mocap_frame,
     vendor_to_world,
 )
@@ -21,6 +22,7 @@ from services.sim.natnet import world_to_vendor
 from shared.geometry import (
     segment_from_pose,
     segment_from_pose_floats,
+    yaw_and_segment_floats,
     yaw_from_quaternion,
     yaw_from_quaternion_floats,
 )
@@ -177,6 +179,149 @@ def test_hand_written_json_is_the_models_json(
         .model_dump_json()
         .encode()
     )
+
+
+#: Floats whose text is easy to get wrong: exponents both ways, a negative zero,
+#: the subnormals and the extremes, and decimals with no short binary form.
+AWKWARD = [
+    1e-7,
+    -1e-7,
+    -0.0,
+    1e16,
+    -1e16,
+    123456.789,
+    0.1,
+    1 / 3,
+    5e-324,
+    -5e-324,
+    2.2250738585072014e-308,
+    2.225073858507201e-308,
+    1.7976931348623157e308,
+    -1.7976931348623157e308,
+    9007199254740993.0,
+    1e22,
+    1e23,
+]
+
+
+@pytest.mark.parametrize("value", AWKWARD)
+def test_awkward_floats_come_back_exactly(value: float) -> None:
+    """The wire's text decodes to the very float, sign of zero included, and is the model's."""
+    spec = BodySpec("d1", "d1", 0.5, "+y")
+    q = (0.0, 0.0, 0.0, 1.0) if abs(value) > 1 else (0.0, 0.0, math.sin(value), math.cos(value))
+    position = (value, -value, value)
+    verdict = Verdict("d1", position, q, True, "ok", 0)
+    text = encode_body_pose(spec, verdict, 7, 8)
+    decoded = BodyPose.model_validate_json(text)
+    assert decoded.position == position and decoded.quaternion == q
+    assert [math.copysign(1.0, v) for v in decoded.position] == [
+        math.copysign(1.0, v) for v in position
+    ]
+    yaw, segment = yaw_and_segment_floats(*position, *q, 0.5, "+y")
+    assert decoded.yaw == yaw and decoded.segment == segment
+    assert text == decoded.model_dump_json().encode()
+
+
+pose_readings = st.tuples(
+    st.tuples(finite, st.one_of(finite, tiny), finite),
+    st.tuples(finite, finite, finite, finite).filter(
+        lambda q: 1e-3 < math.sqrt(sum(v * v for v in q)) < 1e6
+    ),
+)
+
+
+@given(
+    position=st.tuples(finite, st.one_of(finite, tiny), finite),
+    quaternion=st.tuples(finite, finite, finite, finite).filter(
+        lambda q: 1e-3 < math.sqrt(sum(v * v for v in q)) < 1e6
+    ),
+    span=st.floats(min_value=1e-3, max_value=10.0),
+    axis=st.sampled_from(["+x", "-x", "+y", "-y"]),
+)
+def test_yaw_and_segment_floats_are_the_two_functions_exactly(
+    position, quaternion, span, axis
+) -> None:
+    norm = math.sqrt(sum(v * v for v in quaternion))
+    q = tuple(v / norm for v in quaternion)
+    yaw = yaw_from_quaternion_floats(*q)
+    assert yaw_and_segment_floats(*position, *q, span, axis) == (
+        yaw,
+        segment_from_pose_floats(*position, yaw, span, axis),
+    )
+
+
+@given(
+    frame=st.lists(
+        st.tuples(
+            pose_readings, st.sampled_from([(True, "ok"), (False, "jump"), (False, "stale")])
+        ),
+        max_size=6,
+    ),
+    seq=st.integers(min_value=0, max_value=2**63),
+    stamp=st.integers(min_value=0, max_value=2**63),
+)
+def test_a_frames_poses_are_each_the_models_json(frame, seq, stamp) -> None:
+    """One frame's worth at once (a stamp shared by all) is each body's own JSON."""
+    judged = []
+    for i, ((position, quaternion), (tracked, quality)) in enumerate(frame):
+        norm = math.sqrt(sum(v * v for v in quaternion))
+        q = tuple(v / norm for v in quaternion)
+        spec = BodySpec(f"b{i}", f"rb{i}", 0.3 + i, ["+x", "-x", "+y", "-y"][i % 4])
+        judged.append((spec, Verdict(spec.id, position, q, tracked, quality, 0)))
+    out = encode_body_poses(judged, seq, stamp)
+    assert out == [encode_body_pose(spec, v, seq, stamp) for spec, v in judged]
+    for payload, (spec, v) in zip(out, judged, strict=True):
+        pose = BodyPose.model_validate_json(payload)
+        assert (pose.body, pose.frame_seq, pose.stamp_ns) == (spec.id, seq, stamp)
+        assert (pose.position, pose.tracked, pose.quality) == (v.position, v.tracked, v.quality)
+        assert payload == pose.model_dump_json().encode()
+
+
+anything = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([math.nan, math.inf, -math.inf, 1e308, -1e308, 5e-324, -0.0]),
+)
+
+
+@given(
+    frames=st.lists(
+        st.tuples(
+            st.one_of(st.none(), st.tuples(anything, anything, anything)),
+            st.one_of(st.none(), st.tuples(anything, anything, anything, anything)),
+        ),
+        min_size=1,
+        max_size=8,
+    )
+)
+def test_nothing_non_finite_reaches_the_wire(frames) -> None:
+    """Whatever the mocap system sends, every payload is a valid model with finite numbers."""
+    ing, poses, published = make_ingestor()
+    for k, (position, quaternion) in enumerate(frames):
+        bodies = {} if position is None else {"Drone1": (position, quaternion)}
+        ing.ingest(bodies, (k + 1) * 10_000_000)  # make_ingestor's callbacks validate
+    assert len(published) == len(frames)
+    for pose in poses:
+        numbers = [*pose.position, *pose.quaternion, pose.yaw, *pose.segment[0], *pose.segment[1]]
+        assert all(math.isfinite(v) for v in numbers)
+
+
+def test_the_frame_is_put_before_the_bodies_poses() -> None:
+    """Controllers react to the MocapFrame: it goes out first, then each body's pose."""
+    order: list[str] = []
+    specs = [BodySpec("d1", "Drone1", 0.5, "+y"), BodySpec("d2", "Drone2", 0.5, "+y")]
+    ing = Ingestor(
+        specs,
+        Gate(),
+        source="test",
+        up_axis="z",
+        rate_hz=100.0,
+        publish_pose=lambda body, payload: order.append(body),
+        publish_frame=lambda payload: order.append("frame"),
+    )
+    q = (0.0, 0.0, 0.0, 1.0)
+    ing.ingest({"Drone1": ((0.0, 1.0, 0.0), q), "Drone2": ((1.0, 1.0, 0.0), q)}, 10_000_000)
+    ing.ingest({"Drone2": ((1.0, 1.0, 0.0), q)}, 20_000_000)
+    assert order == ["frame", "d1", "d2", "frame", "d1", "d2"]
 
 
 def test_ingestor_drops_non_finite_and_marks_missing_stale() -> None:
