@@ -98,23 +98,22 @@ def json_publishers(
     """Publish functions for the ingestor's ready-made JSON (BodyPose per body, MocapFrame).
 
     The ingestor writes the models' JSON itself (``services/mocap/frames.py``), so
-    these put bytes on zenoh publishers with the JSON encoding, as
-    ``Bus.publisher`` would.
+    these put bytes on zenoh publishers declared with the JSON encoding, as
+    ``Bus.publisher`` would. The encoding is the publishers' default, so a put
+    does not pass it again (each put of a frame's 51 is a little cheaper), and
+    the frame's puts are the publishers' bound ``put`` methods themselves.
     """
     session = bus.session
-    poses = {
-        b: session.declare_publisher(bus.keys.body_pose(b), encoding=JSON, express=EXPRESS)
+    pose_puts = {
+        b: session.declare_publisher(bus.keys.body_pose(b), encoding=JSON, express=EXPRESS).put
         for b in bodies
     }
     frame = session.declare_publisher(bus.keys.mocap_frame(), encoding=JSON, express=EXPRESS)
 
     def publish_pose(body: str, payload: bytes) -> None:
-        poses[body].put(payload, encoding=JSON)
+        pose_puts[body](payload)
 
-    def publish_frame(payload: bytes) -> None:
-        frame.put(payload, encoding=JSON)
-
-    return publish_pose, publish_frame
+    return publish_pose, frame.put
 
 
 def run(args: argparse.Namespace) -> int:
