@@ -219,3 +219,30 @@ def test_mock_source_publishes_the_fleet_at_its_start_poses(
         for pose in got.values():
             assert_start_pose(pose)
         assert bus.alive_now(bus.keys.alive("mocap", "*")) == ["wingman/alive/mocap/mock"]
+
+
+def test_json_publishers_put_json_frame_and_poses(bus: Bus) -> None:
+    """The ingestor's ready-made bytes go out as application/json (the publishers' default)."""
+    import zenoh
+
+    from services.mocap.main import json_publishers
+
+    got: list[tuple[str, str, bytes]] = []
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        got.append((str(sample.key_expr), str(sample.encoding), sample.payload.to_bytes()))
+
+    subscribers = [
+        bus.session.declare_subscriber(bus.keys.mocap_frame(), on_sample),
+        bus.session.declare_subscriber(bus.keys.body_pose("*"), on_sample),
+    ]
+    publish_pose, publish_frame = json_publishers(bus, ["d1", "d2"])
+    publish_frame(b'{"frame":1}')
+    publish_pose("d2", b'{"pose":2}')
+    wait_for(lambda: len(got) == 2, timeout=10, what="the frame and the pose")
+    assert sorted(got) == [
+        (bus.keys.body_pose("d2"), "application/json", b'{"pose":2}'),
+        (bus.keys.mocap_frame(), "application/json", b'{"frame":1}'),
+    ]
+    for subscriber in subscribers:
+        subscriber.undeclare()
