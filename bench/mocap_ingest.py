@@ -30,7 +30,7 @@ import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -124,6 +124,8 @@ class Result:
     latencies_ns: list[int]
     total_frames: int = 0
     delivery_ns: tuple[int, ...] = ()
+    #: Per measured frame, ns: (extraction, gate + encode, puts); they add up to the latency.
+    stages_ns: list[tuple[int, int, int]] = field(default_factory=list)
 
     def pct(self, q: float, values: object = None) -> float:
         s = sorted(self.latencies_ns if values is None else values)  # type: ignore[arg-type]
@@ -143,6 +145,18 @@ class Result:
             f"{self.pct(0.99, self.delivery_ns):.3f} | {goals} |"
         )
 
+    def stage_row(self) -> str:
+        cells = []
+        for i in range(3):
+            values = [s[i] for s in self.stages_ns]
+            cells.append(f"{self.pct(0.5, values) * 1e3:.0f} / {self.pct(0.99, values) * 1e3:.0f}")
+        return f"| {self.scenario} | " + " | ".join(cells) + " |"
+
+
+STAGE_HEADER = (
+    "| scenario | extraction µs (p50 / p99) | gate + encode µs | puts µs (MocapFrame, then a "
+    "BodyPose per body) |\n|---|---|---|---|"
+)
 
 HEADER = (
     "| scenario | bodies | offered | frames/s ingested | dropped (est.) | frames delivered | "
@@ -179,7 +193,13 @@ def ingest_for(
     name: str,
     offered: str,
 ) -> Result:
-    publish_pose, publish_frame = json_publishers(bus, [s.id for s in specs])
+    publish_pose, put_frame = json_publishers(bus, [s.id for s in specs])
+    computed: list[int] = []
+
+    def publish_frame(payload: bytes) -> None:
+        computed.append(time.time_ns())  # every pose encoded, nothing put yet
+        put_frame(payload)
+
     ingestor = Ingestor(
         specs,
         Gate(GateConfig()),
@@ -193,6 +213,7 @@ def ingest_for(
     if not source.open(stop):
         raise SystemExit("bench: could not open the source")
     latencies: list[int] = []
+    stages: list[tuple[int, int, int]] = []
     frames = source.frames(stop)
     # Warm up for half a second, then measure.
     warm_until = time.monotonic() + 0.5
@@ -204,8 +225,11 @@ def ingest_for(
     t_start = time.monotonic()
     end = t_start + seconds
     for frame in frames:
+        extracted = time.time_ns()
         ingestor.ingest(frame.bodies, frame.recv_ns)
-        latencies.append(time.time_ns() - frame.recv_ns)
+        done = time.time_ns()
+        latencies.append(done - frame.recv_ns)
+        stages.append((extracted - frame.recv_ns, computed[-1] - extracted, done - computed[-1]))
         if time.monotonic() >= end:
             break
     elapsed = time.monotonic() - t_start
@@ -219,6 +243,7 @@ def ingest_for(
         None,
         latencies,
         ingestor.frames,
+        stages_ns=stages,
     )
 
 
@@ -292,7 +317,7 @@ def one(scenario: str, args: argparse.Namespace, bus: Bus, tmp: Path, py: str) -
     return result
 
 
-def write_doc(table: str, command: str, where: str) -> None:
+def write_doc(table: str, stages: str, command: str, where: str) -> None:
     section = (
         f"{SECTION}\n\n"
         f"`{command}` ({time.strftime('%Y-%m-%d')}; {where}).\n\n"
@@ -306,7 +331,9 @@ def write_doc(table: str, command: str, where: str) -> None:
         "NatNet server and ingestion share the machine's CPUs, and the load average "
         "is given because the tail moves with it: every frame here is the same work, so "
         "on a busy 2-CPU machine the p99 is set mostly by scheduling (compare p50).\n\n"
-        f"{table}\n"
+        f"{table}\n\n"
+        "Where a frame's time goes (same runs; the three add up to the latency above):\n\n"
+        f"{stages}\n"
     )
     text = DOC.read_text() if DOC.exists() else "# Benchmarks\n\nOne section per benchmark.\n"
     pattern = re.compile(rf"^{re.escape(SECTION)}\n.*?(?=^## |\Z)", re.S | re.M)
@@ -333,10 +360,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"machine: {where}", file=sys.stderr)
     results = run(args)
     table = "\n".join([HEADER, *(r.row() for r in results)])
-    print(table)
+    stages = "\n".join([STAGE_HEADER, *(r.stage_row() for r in results)])
+    print(table + "\n\n" + stages)
     if args.write:
         shown = " ".join(argv) if argv is not None else " ".join(sys.argv[1:])
-        write_doc(table, f"python -m bench.mocap_ingest {shown}".strip(), where)
+        write_doc(table, stages, f"python -m bench.mocap_ingest {shown}".strip(), where)
     return 0
 
 
