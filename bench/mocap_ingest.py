@@ -14,7 +14,9 @@ with a subscriber process receiving everything:
 Latency is from the moment ``waitForNextFrame()`` returns (libmotioncapture has
 just read the datagram) to the return of the frame's last Zenoh put (every
 ``BodyPose`` and the ``MocapFrame``). Goals: >= 1000 frames/s, p99 <= 0.5 ms.
-``--write`` puts the table in ``docs/benchmarks.md`` ("Mocap ingestion").
+Each frame's latency is also split in three: extraction (until the source yields
+the frame), gate + encode (until the MocapFrame's put starts) and the puts.
+``--write`` puts the tables in ``docs/benchmarks.md`` ("Mocap ingestion").
 """
 
 from __future__ import annotations
@@ -332,8 +334,22 @@ def write_doc(table: str, stages: str, command: str, where: str) -> None:
         "is given because the tail moves with it: every frame here is the same work, so "
         "on a busy 2-CPU machine the p99 is set mostly by scheduling (compare p50).\n\n"
         f"{table}\n\n"
-        "Where a frame's time goes (same runs; the three add up to the latency above):\n\n"
-        f"{stages}\n"
+        "Where a frame's time goes (same runs; a frame's three stages add up to its latency):\n\n"
+        f"{stages}\n\n"
+        "Extraction is libmotioncapture's: its `rigidBodies` dict, then per body the "
+        "pybind11 reads of `position`, `rotation` and the quaternion's four fields, "
+        "about 2 µs a body measured alone and hot, so some 0.1 ms of a 50-body frame "
+        "before any of Wingman's code runs. Gate + encode is Wingman's Python: the "
+        "gate's fast path, yaw and segment, and the BodyPose JSON, of which "
+        "pydantic-core's serializer (the numbers only) is about 1.3 µs a body. The "
+        "puts are a MocapFrame first, then a BodyPose per body, each about 1.5 to 2 µs "
+        "when a subscriber is attached (batched; a put may also wake zenoh's transmit "
+        "thread). Alone and hot, a 50-body frame is about 0.45 ms of CPU; here each "
+        "stage is slower than that, more so for optitrack, whose thread sleeps in "
+        "`waitForNextFrame()` between frames while the NatNet server, the router and "
+        "the subscriber run. The garbage collector hardly runs (what a frame allocates "
+        "is freed by reference counting: a few young-generation collections a minute, "
+        "under 0.2 ms each, none of the older ones), so gc tuning has nothing to trim.\n"
     )
     text = DOC.read_text() if DOC.exists() else "# Benchmarks\n\nOne section per benchmark.\n"
     pattern = re.compile(rf"^{re.escape(SECTION)}\n.*?(?=^## |\Z)", re.S | re.M)
