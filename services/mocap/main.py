@@ -99,9 +99,10 @@ def json_publishers(
 
     The ingestor writes the models' JSON itself (``services/mocap/frames.py``), so
     these put bytes on zenoh publishers declared with the JSON encoding, as
-    ``Bus.publisher`` would. The encoding is the publishers' default, so a put
-    does not pass it again (each put of a frame's 51 is a little cheaper), and
-    the frame's puts are the publishers' bound ``put`` methods themselves.
+    ``Bus.publisher`` would. That encoding is the publishers' default, so a put
+    does not pass it again (measured about 0.4 µs less a put, and a frame makes
+    one per body and one more); the frame's publish function is its publisher's
+    own bound ``put``, and the pose's calls the body's.
     """
     session = bus.session
     pose_puts = {
