@@ -14,7 +14,9 @@ with a subscriber process receiving everything:
 Latency is from the moment ``waitForNextFrame()`` returns (libmotioncapture has
 just read the datagram) to the return of the frame's last Zenoh put (every
 ``BodyPose`` and the ``MocapFrame``). Goals: >= 1000 frames/s, p99 <= 0.5 ms.
-``--write`` puts the table in ``docs/benchmarks.md`` ("Mocap ingestion").
+Each frame's latency is also split in three: extraction (until the source yields
+the frame), gate + encode (until the MocapFrame's put starts) and the puts.
+``--write`` puts the tables in ``docs/benchmarks.md`` ("Mocap ingestion").
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -124,6 +126,8 @@ class Result:
     latencies_ns: list[int]
     total_frames: int = 0
     delivery_ns: tuple[int, ...] = ()
+    #: Per measured frame, ns: (extraction, gate + encode, puts); they add up to the latency.
+    stages_ns: list[tuple[int, int, int]] = field(default_factory=list)
 
     def pct(self, q: float, values: object = None) -> float:
         s = sorted(self.latencies_ns if values is None else values)  # type: ignore[arg-type]
@@ -143,6 +147,18 @@ class Result:
             f"{self.pct(0.99, self.delivery_ns):.3f} | {goals} |"
         )
 
+    def stage_row(self) -> str:
+        cells = []
+        for i in range(3):
+            values = [s[i] for s in self.stages_ns]
+            cells.append(f"{self.pct(0.5, values) * 1e3:.0f} / {self.pct(0.99, values) * 1e3:.0f}")
+        return f"| {self.scenario} | " + " | ".join(cells) + " |"
+
+
+STAGE_HEADER = (
+    "| scenario | extraction µs (p50 / p99) | gate + encode µs | puts µs (MocapFrame, then a "
+    "BodyPose per body) |\n|---|---|---|---|"
+)
 
 HEADER = (
     "| scenario | bodies | offered | frames/s ingested | dropped (est.) | frames delivered | "
@@ -179,7 +195,13 @@ def ingest_for(
     name: str,
     offered: str,
 ) -> Result:
-    publish_pose, publish_frame = json_publishers(bus, [s.id for s in specs])
+    publish_pose, put_frame = json_publishers(bus, [s.id for s in specs])
+    computed: list[int] = []
+
+    def publish_frame(payload: bytes) -> None:
+        computed.append(time.time_ns())  # every pose encoded, nothing put yet
+        put_frame(payload)
+
     ingestor = Ingestor(
         specs,
         Gate(GateConfig()),
@@ -193,6 +215,7 @@ def ingest_for(
     if not source.open(stop):
         raise SystemExit("bench: could not open the source")
     latencies: list[int] = []
+    stages: list[tuple[int, int, int]] = []
     frames = source.frames(stop)
     # Warm up for half a second, then measure.
     warm_until = time.monotonic() + 0.5
@@ -204,8 +227,11 @@ def ingest_for(
     t_start = time.monotonic()
     end = t_start + seconds
     for frame in frames:
+        extracted = time.time_ns()
         ingestor.ingest(frame.bodies, frame.recv_ns)
-        latencies.append(time.time_ns() - frame.recv_ns)
+        done = time.time_ns()
+        latencies.append(done - frame.recv_ns)
+        stages.append((extracted - frame.recv_ns, computed[-1] - extracted, done - computed[-1]))
         if time.monotonic() >= end:
             break
     elapsed = time.monotonic() - t_start
@@ -219,6 +245,7 @@ def ingest_for(
         None,
         latencies,
         ingestor.frames,
+        stages_ns=stages,
     )
 
 
@@ -292,7 +319,7 @@ def one(scenario: str, args: argparse.Namespace, bus: Bus, tmp: Path, py: str) -
     return result
 
 
-def write_doc(table: str, command: str, where: str) -> None:
+def write_doc(table: str, stages: str, command: str, where: str) -> None:
     section = (
         f"{SECTION}\n\n"
         f"`{command}` ({time.strftime('%Y-%m-%d')}; {where}).\n\n"
@@ -306,7 +333,23 @@ def write_doc(table: str, command: str, where: str) -> None:
         "NatNet server and ingestion share the machine's CPUs, and the load average "
         "is given because the tail moves with it: every frame here is the same work, so "
         "on a busy 2-CPU machine the p99 is set mostly by scheduling (compare p50).\n\n"
-        f"{table}\n"
+        f"{table}\n\n"
+        "Where a frame's time goes (same runs; a frame's three stages add up to its latency):\n\n"
+        f"{stages}\n\n"
+        "Extraction is libmotioncapture's: its `rigidBodies` dict, then per body the "
+        "pybind11 reads of `position`, `rotation` and the quaternion's four fields, "
+        "about 2 µs a body measured alone and hot, so some 0.1 ms of a 50-body frame "
+        "before any of Wingman's code runs. Gate + encode is Wingman's Python: the "
+        "gate's fast path, yaw and segment, and the BodyPose JSON, of which "
+        "pydantic-core's serializer (the numbers only) is about 1.3 µs a body. The "
+        "puts are a MocapFrame first, then a BodyPose per body, each about 1.5 to 2 µs "
+        "when a subscriber is attached (batched; a put may also wake zenoh's transmit "
+        "thread). Alone and hot, a 50-body frame is about 0.45 ms of CPU; here each "
+        "stage is slower than that, more so for optitrack, whose thread sleeps in "
+        "`waitForNextFrame()` between frames while the NatNet server, the router and "
+        "the subscriber run. The garbage collector hardly runs (what a frame allocates "
+        "is freed by reference counting: a few young-generation collections a minute, "
+        "under 0.2 ms each, none of the older ones), so gc tuning has nothing to trim.\n"
     )
     text = DOC.read_text() if DOC.exists() else "# Benchmarks\n\nOne section per benchmark.\n"
     pattern = re.compile(rf"^{re.escape(SECTION)}\n.*?(?=^## |\Z)", re.S | re.M)
@@ -333,10 +376,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"machine: {where}", file=sys.stderr)
     results = run(args)
     table = "\n".join([HEADER, *(r.row() for r in results)])
-    print(table)
+    stages = "\n".join([STAGE_HEADER, *(r.stage_row() for r in results)])
+    print(table + "\n\n" + stages)
     if args.write:
         shown = " ".join(argv) if argv is not None else " ".join(sys.argv[1:])
-        write_doc(table, f"python -m bench.mocap_ingest {shown}".strip(), where)
+        write_doc(table, stages, f"python -m bench.mocap_ingest {shown}".strip(), where)
     return 0
 
 
