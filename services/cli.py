@@ -13,6 +13,7 @@ stays fast and one role's dependencies never load in another's process.
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import logging
 import sys
@@ -79,6 +80,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         level=args.log_level.upper(),
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
     )
+    # Every role's modules are imported by now: move the start-up heap (pydantic's
+    # schemas, numpy, zenoh, ...) out of the collector's sight, so that a collection
+    # in the middle of a frame walks only the objects made since. Measured in the
+    # latency benchmark's controller and gateway: a generation-1 collection every
+    # few seconds took 1.5-2.7 ms without this, and none did with it.
+    gc.collect()
+    gc.freeze()
     try:
         return int(args._run(args) or 0)
     except KeyboardInterrupt:
