@@ -349,7 +349,10 @@ def write_doc(table: str, stages: str, command: str, where: str) -> None:
         "`waitForNextFrame()` between frames while the NatNet server, the router and "
         "the subscriber run. The garbage collector hardly runs (what a frame allocates "
         "is freed by reference counting: a few young-generation collections a minute, "
-        "under 0.2 ms each, none of the older ones), so gc tuning has nothing to trim.\n"
+        "under 0.2 ms each, none of the older ones), so gc tuning has nothing to trim "
+        "here (the `wingman` entry point freezes the start-up heap of every role anyway, "
+        "`services/cli.py`, for the controller's and the gateway's sake; this benchmark "
+        "drives ingestion's classes in its own process, without it).\n"
     )
     text = DOC.read_text() if DOC.exists() else "# Benchmarks\n\nOne section per benchmark.\n"
     pattern = re.compile(rf"^{re.escape(SECTION)}\n.*?(?=^## |\Z)", re.S | re.M)
