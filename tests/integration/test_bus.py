@@ -66,6 +66,21 @@ def test_malformed_payloads_are_counted_and_dropped(bus: Bus, zenoh_router: str)
     assert bus.dropped.counts[key] == 4
 
 
+def test_only_filters_keys_before_decoding(bus: Bus, zenoh_router: str) -> None:
+    got: list[FlightCommand] = []
+    wanted = bus.keys.command("d5")
+    bus.subscribe(bus.keys.command("*"), FlightCommand, got.append, only=lambda k: k == wanted)
+    good = FlightCommand(drone="d5", seq=1, stamp_ns=1, mode="hover", source="test")
+    with Bus(ZenohOptions(connect=(zenoh_router,))) as other:
+        other.session.put(bus.keys.command("d4"), b"not json")  # refused: not even decoded
+        other.put(bus.keys.command("d4"), good.model_copy(update={"drone": "d4"}))
+        other.session.put(wanted, b"not json")  # accepted, so decoded and dropped
+        other.put(wanted, good)
+        wait_for(lambda: got, what="the wanted key's command")
+    assert got == [good]
+    assert bus.dropped.counts == {wanted: 1}
+
+
 def test_a_failing_callback_does_not_stop_the_subscriber(bus: Bus, zenoh_router: str) -> None:
     seen = threading.Semaphore(0)
 
