@@ -4,7 +4,9 @@ Message ``i`` is put at ``start + (log_time_i - log_time_0) / speed`` on a
 monotonic clock: every deadline is measured from the start, so a late message
 never delays the ones after it. A thread reads ahead of the publisher (a bounded
 queue), so that opening the next chunk does not delay a message. Each payload is
-republished byte for byte on the key it was recorded on.
+republished byte for byte on the key it was recorded on. Only keys are played:
+the derived Foxglove channels (``/wingman/tf``, ``/wingman/scene``) are not keys,
+and the reader's key filter leaves them out (``shared.recording.reader``).
 
 ``wingman replay`` is the command; :func:`replay_mocap` plays back only the mocap
 keys of a recording. (``wingman mocap --source replay FILE.mcap`` instead reads

@@ -6,6 +6,12 @@ record; :class:`Recording` then reads it sequentially, record by record, up to
 the end of the last complete record, and checks each chunk's CRC. Every message
 of a complete chunk is returned; the cut-off chunk is not. Such a file is read
 in the order it was written, which for ``wingman record`` is arrival order.
+
+Derived Foxglove channels (``/wingman/tf``, ``/wingman/scene``;
+:mod:`shared.recording.foxglove`) are not keys: no key filter matches them, so
+:func:`read_messages` and :func:`recorded_keys` leave them out unless asked
+(``derived=True``), and the replay never republishes them.
+:meth:`Recording.channels` lists them, as it lists everything the file holds.
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from pydantic import BaseModel, ValidationError
 
+from shared.recording.foxglove import is_derived_topic
 from shared.recording.schemas import model_for_schema_name
 from shared.recording.writer import METADATA_NAME, parse_json, part_path
 
@@ -61,7 +68,11 @@ class RecordedMessage:
 
 
 class KeyFilter:
-    """Zenoh key-expression matching of topics, cached per topic."""
+    """Zenoh key-expression matching of topics, cached per topic.
+
+    With no patterns every recorded key matches; a derived topic (not a Zenoh
+    key) never does.
+    """
 
     def __init__(self, patterns: Iterable[str] | None) -> None:
         self.patterns = None if patterns is None else [zenoh.KeyExpr(p) for p in patterns]
@@ -69,7 +80,7 @@ class KeyFilter:
 
     def __call__(self, key: str) -> bool:
         if self.patterns is None:
-            return True
+            return not is_derived_topic(key)
         hit = self._cache.get(key)
         if hit is None:
             try:
@@ -247,12 +258,16 @@ class Recording:
                 yield schemas.get(channel.schema_id), channel, record
 
     def messages(
-        self, keys: Sequence[str] | None = None, *, decode: bool = True
+        self, keys: Sequence[str] | None = None, *, decode: bool = True, derived: bool = False
     ) -> Iterator[RecordedMessage]:
-        """The messages whose key matches one of ``keys`` (key expressions; all if None)."""
+        """The messages whose key matches one of ``keys`` (key expressions; all if None).
+
+        ``derived``: also every message of the derived Foxglove channels, which
+        no key matches (decoded as plain JSON).
+        """
         wanted = KeyFilter(keys)
         for schema, channel, message in self._raw():
-            if not wanted(channel.topic):
+            if not (wanted(channel.topic) or (derived and is_derived_topic(channel.topic))):
                 continue
             schema_name = schema.name if schema is not None else ""
             data = bytes(message.data)
@@ -295,7 +310,10 @@ def recording_parts(path: str | Path) -> list[Path]:
 def recorded_keys(
     paths: str | Path | Iterable[str | Path], keys: Sequence[str] | None = None
 ) -> list[str]:
-    """Every topic of one recording or several that matches ``keys`` (all if None)."""
+    """Every key of one recording or several that matches ``keys`` (all if None).
+
+    Derived Foxglove topics are not keys and are never listed.
+    """
     if isinstance(paths, str | Path):
         paths = [paths]
     wanted = KeyFilter(keys)
@@ -312,15 +330,17 @@ def read_messages(
     keys: Sequence[str] | None = None,
     *,
     decode: bool = True,
+    derived: bool = False,
 ) -> Iterator[RecordedMessage]:
     """Every message of one recording or several, file after file.
 
     A path that names no file but has numbered parts (``run.mcap`` for
-    ``run_000.mcap``, ``run_001.mcap``, ...) stands for all of them.
+    ``run_000.mcap``, ``run_001.mcap``, ...) stands for all of them. Derived
+    Foxglove channels are left out unless ``derived``.
     """
     if isinstance(paths, str | Path):
         paths = [paths]
     for given in paths:
         for path in recording_parts(given):
             with Recording(path) as recording:
-                yield from recording.messages(keys, decode=decode)
+                yield from recording.messages(keys, decode=decode, derived=derived)

@@ -25,6 +25,12 @@ and the stream is then flushed here.
 Rotation: with a split size or duration, the recording is a numbered set of
 complete MCAP files (``run_000.mcap``, ``run_001.mcap``, ...); each part has its
 own header, ``wingman`` metadata, schemas, channels, summary and index.
+
+Derived channels: each ``BodyPose`` on the recorder's prefix also gives the
+Foxglove messages of :mod:`shared.recording.foxglove` (``/<prefix>/tf``,
+``/<prefix>/scene``), written right after the pose into the same part, with the
+pose's ``log_time`` and ``publish_time``. Their schemas and channels are
+registered lazily per part like every other.
 """
 
 from __future__ import annotations
@@ -43,14 +49,17 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib import metadata as importlib_metadata
 from pathlib import Path
-from typing import IO
+from typing import IO, Literal
 
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 from pydantic import BaseModel, ValidationError
 
 from shared.keys import Keys
+from shared.models import BodyPose
+from shared.recording.foxglove import DerivedMessage, derived_messages
 from shared.recording.schemas import (
     MESSAGE_ENCODING,
+    SchemaRecord,
     model_for_key,
     schema_for_model,
     stamp_field,
@@ -112,11 +121,13 @@ class RecorderStats:
     invalid: Counter[str] = field(default_factory=Counter)
     #: Every file part opened, in order.
     parts: list[Path] = field(default_factory=list)
+    #: Messages written on derived Foxglove channels, per topic (``/wingman/tf``).
+    derived: Counter[str] = field(default_factory=Counter)
     #: Chunks closed early by the flush timer.
     timed_flushes: int = 0
 
     def total_written(self) -> int:
-        """Messages written across every key and part."""
+        """Messages written across every key and part (derived channels not counted)."""
         return sum(self.written.values())
 
     def total_skipped(self) -> int:
@@ -132,7 +143,8 @@ class _Part:
     path: Path
     file: IO[bytes]
     writer: Writer
-    schemas: dict[type[BaseModel], int] = field(default_factory=dict)
+    #: Schema id by schema name.
+    schemas: dict[str, int] = field(default_factory=dict)
     channels: dict[str, int] = field(default_factory=dict)
     sequences: Counter[int] = field(default_factory=Counter)
     first_log_time_ns: int | None = None
@@ -242,7 +254,8 @@ class FlightRecorder:
         """Record one payload received on ``key``; False if it was skipped (not JSON).
 
         ``publish_time_ns`` defaults to the message's own stamp when it has a
-        valid one, else ``log_time_ns``.
+        valid one, else ``log_time_ns``. A valid ``BodyPose`` on this prefix also
+        writes its derived Foxglove messages (see the module's docstring).
         """
         if not _valid_time(log_time_ns):
             raise ValueError(f"log_time_ns must be an integer ns in [0, 2^64), got {log_time_ns}")
@@ -255,39 +268,62 @@ class FlightRecorder:
             if self._closed:
                 raise RuntimeError("the recorder is closed")
             model = self._model_for(key)
-            stamp = self._stamp(key, model, payload)
-            if stamp is False:
+            parsed = self._parse(key, model, payload)
+            if parsed is False:
                 self.stats.skipped[key] += 1
                 return False
+            stamp, message = parsed
             if publish_time_ns is None:
                 publish_time_ns = stamp if _valid_time(stamp) else log_time_ns
-            self._rotate_if_due(log_time_ns, len(payload))
+            derived: list[DerivedMessage] = []
+            if isinstance(message, BodyPose):
+                derived = derived_messages(message, self.keys.prefix)
+            size = len(payload) + sum(len(d.data) + MESSAGE_OVERHEAD for d in derived)
+            self._rotate_if_due(log_time_ns, size)
             part = self._current()
-            channel_id = self._channel(part, key, model)
-            part.writer.add_message(
-                channel_id=channel_id,
-                log_time=log_time_ns,
-                data=payload,
-                publish_time=publish_time_ns,
-                sequence=part.sequences[channel_id] % 2**32,
-            )
-            part.sequences[channel_id] += 1
-            part.messages += 1
-            part.dirty = True
-            if part.first_log_time_ns is None:
-                part.first_log_time_ns = log_time_ns
-            self._account(part, len(payload) + MESSAGE_OVERHEAD)
+            schema = schema_for_model(model) if model is not None else None
+            self._add(part, key, schema, payload, log_time_ns, publish_time_ns)
             self.stats.written[key] += 1
+            for extra in derived:
+                self._add(part, extra.topic, extra.schema, extra.data, log_time_ns, publish_time_ns)
+                self.stats.derived[extra.topic] += 1
             self.flush_if_due()
             return True
+
+    def _add(
+        self,
+        part: _Part,
+        topic: str,
+        schema: SchemaRecord | None,
+        data: bytes,
+        log_time_ns: int,
+        publish_time_ns: int,
+    ) -> None:
+        """One message on ``topic``'s channel (registered first if new to the part), ns."""
+        channel_id = self._channel(part, topic, schema)
+        part.writer.add_message(
+            channel_id=channel_id,
+            log_time=log_time_ns,
+            data=data,
+            publish_time=publish_time_ns,
+            sequence=part.sequences[channel_id] % 2**32,
+        )
+        part.sequences[channel_id] += 1
+        part.messages += 1
+        part.dirty = True
+        if part.first_log_time_ns is None:
+            part.first_log_time_ns = log_time_ns
+        self._account(part, len(data) + MESSAGE_OVERHEAD)
 
     def _model_for(self, key: str) -> type[BaseModel] | None:
         if key not in self._models:
             self._models[key] = model_for_key(key, self.keys)
         return self._models[key]
 
-    def _stamp(self, key: str, model: type[BaseModel] | None, payload: bytes) -> object:
-        """The payload's own stamp (None if it has none), or False if it is not JSON."""
+    def _parse(
+        self, key: str, model: type[BaseModel] | None, payload: bytes
+    ) -> tuple[object, BaseModel | None] | Literal[False]:
+        """(the payload's own stamp or None, its model if it validates); False if not JSON."""
         if model is not None:
             try:
                 message = model.model_validate_json(payload)
@@ -295,7 +331,7 @@ class FlightRecorder:
                 pass
             else:
                 name = stamp_field(model)
-                return getattr(message, name) if name else None
+                return (getattr(message, name) if name else None), message
         try:
             value = parse_json(payload)
         except ValueError:  # includes UnicodeDecodeError
@@ -304,28 +340,27 @@ class FlightRecorder:
             self.stats.invalid[key] += 1
             if self.stats.invalid[key] == 1:
                 log.warning("recording a payload on %s that is not a %s", key, model.__name__)
-            return None
-        return value.get("stamp_ns") if isinstance(value, dict) else None
+            return None, None
+        return (value.get("stamp_ns") if isinstance(value, dict) else None), None
 
-    def _channel(self, part: _Part, key: str, model: type[BaseModel] | None) -> int:
-        channel_id = part.channels.get(key)
+    def _channel(self, part: _Part, topic: str, schema: SchemaRecord | None) -> int:
+        channel_id = part.channels.get(topic)
         if channel_id is not None:
             return channel_id
         schema_id = 0
-        if model is not None:
-            schema_id = part.schemas.get(model, 0)
+        if schema is not None:
+            schema_id = part.schemas.get(schema.name, 0)
             if not schema_id:
-                schema = schema_for_model(model)
                 schema_id = part.writer.register_schema(
                     name=schema.name, encoding=schema.encoding, data=schema.data
                 )
-                part.schemas[model] = schema_id
+                part.schemas[schema.name] = schema_id
                 self._account(part, len(schema.data) + 64)
         channel_id = part.writer.register_channel(
-            topic=key, message_encoding=MESSAGE_ENCODING, schema_id=schema_id
+            topic=topic, message_encoding=MESSAGE_ENCODING, schema_id=schema_id
         )
-        part.channels[key] = channel_id
-        self._account(part, len(key) + 64)
+        part.channels[topic] = channel_id
+        self._account(part, len(topic) + 64)
         return channel_id
 
     def _account(self, part: _Part, added: int) -> None:

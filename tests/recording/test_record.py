@@ -6,6 +6,7 @@ import signal
 import subprocess
 import threading
 import time
+from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -13,7 +14,7 @@ import zenoh
 from mcap.reader import make_reader
 
 from shared.bus import Bus
-from shared.models import FlightCommand
+from shared.models import BodyPose, FlightCommand
 from shared.recording import Recording, read_messages
 from shared.recording.reader import recording_parts
 from shared.recording.schemas import model_for_schema_name
@@ -21,6 +22,11 @@ from tests.support.procs import ROOT, env_for_child, running, wait_for, wingman_
 
 pytestmark = pytest.mark.integration
 
+#: The derived Foxglove channels of a recording under the default prefix, by topic.
+FOXGLOVE_SCHEMAS = {
+    "/wingman/tf": "foxglove.FrameTransform",
+    "/wingman/scene": "foxglove.SceneUpdate",
+}
 #: A key of no Wingman model: recorded with no schema when its payload is JSON.
 OTHER_KEY = "wingman/lab/notes"
 
@@ -72,10 +78,16 @@ def test_record_then_read_back(bus: Bus, zenoh_router: str, tmp_path: Path, samp
         assert summary is not None, "a clean stop writes the summary"
         assert summary.chunk_indexes, "and the chunk index"
         by_topic = {c.topic: c for c in summary.channels.values()}
-        assert set(by_topic) == {key for key, _ in sent} | {OTHER_KEY}
+        # Beside the keys, the derived Foxglove channels of the poses.
+        assert set(by_topic) == {key for key, _ in sent} | {OTHER_KEY} | set(FOXGLOVE_SCHEMAS)
         got: dict[str, list] = {}
+        derived: Counter[str] = Counter()
         for schema, channel, message in reader.iter_messages():
             assert channel.message_encoding == "json"
+            if channel.topic in FOXGLOVE_SCHEMAS:
+                assert schema is not None and schema.name == FOXGLOVE_SCHEMAS[channel.topic]
+                derived[channel.topic] += 1
+                continue
             if channel.topic == OTHER_KEY:
                 assert schema is None and channel.schema_id == 0
                 assert message.data == b'{"rate_hz": 120.0}'
@@ -92,6 +104,8 @@ def test_record_then_read_back(bus: Bus, zenoh_router: str, tmp_path: Path, samp
     for key, message in sent:
         expected.setdefault(key, []).append(message)
     assert got == expected
+    poses = sum(isinstance(m, BodyPose) for _, m in sent)
+    assert derived == {"/wingman/tf": poses, "/wingman/scene": poses}
     assert metadata["wingman"]["fleet"] == (ROOT / "config" / "fleet.yaml").read_text()
     assert metadata["wingman"]["keys"] == "wingman/**"
     text = log.read_text()

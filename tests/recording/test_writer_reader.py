@@ -15,6 +15,7 @@ from mcap.writer import Writer
 from shared.keys import Keys
 from shared.models import FlightCommand
 from shared.recording import FlightRecorder, Recording, part_path, read_messages
+from shared.recording.foxglove import is_derived_topic
 from shared.recording.reader import recording_parts
 from shared.recording.schemas import model_for_schema_name
 from shared.recording.writer import METADATA_NAME, wingman_version
@@ -50,9 +51,11 @@ def test_a_recording_reads_back_with_mcaps_reader(tmp_path: Path, samples) -> No
     with open(path, "rb") as f:
         reader = make_reader(f)
         summary = reader.get_summary()
-        assert summary is not None and summary.statistics.message_count == len(written)
+        derived = sum(rec.stats.derived.values())  # the poses' Foxglove messages
+        assert summary is not None
+        assert summary.statistics.message_count == len(written) + derived
         topics = {c.topic: c for c in summary.channels.values()}
-        assert set(topics) == {key for key, _, _ in written}
+        assert {t for t in topics if not is_derived_topic(t)} == {key for key, _, _ in written}
         for channel in topics.values():
             assert channel.message_encoding == "json"
             schema = summary.schemas[channel.schema_id]
@@ -61,6 +64,7 @@ def test_a_recording_reads_back_with_mcaps_reader(tmp_path: Path, samples) -> No
         got = [
             (channel.topic, model_for_schema_name(schema.name).model_validate_json(m.data), m)
             for schema, channel, m in reader.iter_messages(log_time_order=False)
+            if not is_derived_topic(channel.topic)
         ]
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
     assert [(k, msg) for k, msg, _ in got] == [(k, msg) for k, msg, _ in written]
@@ -90,7 +94,12 @@ def test_our_reader_decodes_models_and_raw_json(tmp_path: Path, samples) -> None
     assert got[1].message == {"rate_hz": 120.0, "stamp_ns": 42} and not got[1].is_model
     with Recording(path) as recording:
         assert recording.complete
-        assert recording.channels() == {key: "wingman.BodyPose", "wingman/lab/notes": ""}
+        assert recording.channels() == {
+            key: "wingman.BodyPose",
+            "wingman/lab/notes": "",
+            "/wingman/tf": "foxglove.FrameTransform",
+            "/wingman/scene": "foxglove.SceneUpdate",
+        }
         assert [m.key for m in recording.messages(["**/lab/**"])] == ["wingman/lab/notes"] * 2
 
 
