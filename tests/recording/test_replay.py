@@ -15,7 +15,7 @@ import pytest
 from shared.bus import Bus, ZenohOptions
 from shared.keys import Keys
 from shared.models import BodyPose, FlightCommand
-from shared.recording import FlightRecorder
+from shared.recording import FlightRecorder, Recording
 from shared.recording.player import replay, replay_mocap
 from tests.support.procs import ROOT, env_for_child, running, wait_for, wingman_command
 
@@ -184,6 +184,25 @@ def test_replay_can_move_a_recording_to_another_prefix(zenoh_router: str, record
         )
         wait_for(lambda: len(got) == len(OFFSETS_MS), what="every command")
     assert set(got) == {"lab-b/drones/d1/cmd"}
+
+
+def test_replay_never_republishes_the_derived_foxglove_channels(
+    zenoh_router: str, recording: Path
+) -> None:
+    """They are in the file beside the poses, but they are not keys."""
+    with Recording(recording) as file:
+        channels = file.channels()
+    assert channels["/wingman/tf"] == "foxglove.FrameTransform"
+    assert channels["/wingman/scene"] == "foxglove.SceneUpdate"
+    got: list[str] = []
+    options = ZenohOptions(connect=(zenoh_router,))
+    with Bus(options) as listener, Bus(options) as player:
+        listener.session.declare_subscriber("**", lambda s: got.append(str(s.key_expr)))
+        stats = replay(player.session, recording, speed=20.0)
+        wait_for(lambda: len(got) == 2 * len(OFFSETS_MS), what="every message")
+        time.sleep(0.2)  # nothing more comes
+    assert set(stats.published) == set(got) == {"wingman/drones/d1/cmd", "wingman/bodies/d1/pose"}
+    assert stats.total() == len(got) == 2 * len(OFFSETS_MS)
 
 
 def test_stop_ends_a_replay_early(zenoh_router: str, tmp_path: Path) -> None:
