@@ -242,6 +242,8 @@ def run(args: argparse.Namespace) -> int:
     stats = recorder.stats
     for key, count in sorted(stats.written.items()):
         log.info("  %s: %d", key, count)
+    for topic, count in sorted(stats.derived.items()):
+        log.info("  %s: %d (derived, for Foxglove)", topic, count)
     log.info(
         "recorded %d messages on %d keys into %s; %d skipped (not JSON), %d invalid, "
         "%d dropped (queue full)",

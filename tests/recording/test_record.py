@@ -110,6 +110,7 @@ def test_record_then_read_back(bus: Bus, zenoh_router: str, tmp_path: Path, samp
     assert metadata["wingman"]["keys"] == "wingman/**"
     text = log.read_text()
     assert "1 skipped" in text and f"recorded {len(sent) + 1} messages" in text
+    assert f"/wingman/tf: {poses} (derived, for Foxglove)" in text
 
 
 def test_kill_9_keeps_everything_but_the_last_second(
