@@ -1,7 +1,7 @@
 """The derived Foxglove channels: written by the real recorder, read back with mcap's reader.
 
 Every derived message is validated against the JSON schema stored in the file,
-with ``jsonschema_rs`` (a dev dependency, through schemathesis).
+with ``jsonschema_rs`` (a dev dependency).
 """
 
 from __future__ import annotations
