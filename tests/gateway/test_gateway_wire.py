@@ -177,7 +177,10 @@ def test_takeoff_trim_emergency_reset_and_comwdg_on_the_wire(
     toggled_at = wait_for(
         lambda: next((t for t, r in refs(fake, since) if r.emergency), None), what="bit 8"
     )
-    assert toggled_at - since < 0.25  # at once, not at the next repeat (margin for load)
+    # "At once" (in the command's own batch) is tested on an injected clock in
+    # tests/gateway/test_session.py; on the wire, a margin for a loaded machine (a CI
+    # run under -n 2 once took 1.03 s to deliver it).
+    assert toggled_at - since < 2.0
     wait_for(lambda: len(refs(fake, toggled_at)) > 10, what="REFs after emergency")
     after = [r for _, r in refs(fake, toggled_at)]
     assert after[0].emergency and not any(r.emergency for r in after[1:])  # set once, then clear
