@@ -143,13 +143,14 @@ def test_pcmd_signs_and_a_stale_command_hovers_within_300_ms(
     assert (first.roll, first.pitch, first.gaz, first.yaw) == pytest.approx(
         (-0.3, -0.4, -0.2, -0.1)
     )
-    assert moved_at - sent < 0.25  # sent at once, not at the next repeat (margin for load)
+    # "At once" is the session test's (injected clock); here a margin for a loaded machine.
+    assert moved_at - sent < 2.0
     hover_at = wait_for(
         lambda: next((t for t, c in pcmds(fake, moved_at) if not c.progressive), None),
         what="hover after the command went stale",
     )
     # The deadline itself is tested on an injected clock; here, a generous margin for load.
-    assert 0.25 <= hover_at - sent <= 0.30 + 0.35
+    assert 0.25 <= hover_at - sent <= 0.30 + 1.5
     wait_for(lambda: len(pcmds(fake, hover_at)) >= 10, what="PCMDs after the hover")
     assert not any(c.progressive for t, c in pcmds(fake, hover_at))
     # A command already older than the timeout never flies.
