@@ -135,6 +135,13 @@ def test_untracked_pose_hovers_at_once(world: FakeWorld, zenoh_router: str, tmp_
         wait_for(lambda: any(c.mode == "hover" for c in world.commands("d1", lost)), what="a hover")
         hover_at = next(t for t, c in world.timed_commands("d1", lost) if c.mode == "hover")
         assert (hover_at - lost) / 1e9 < 1.0  # "on the very frame": test_safety.py
+        # Poses keep coming, so it is the untracked flag, not staleness, that it hovers on.
+        wait_status(
+            world,
+            "d1",
+            lambda s: s.state == "failsafe_hover" and "d1 untracked" in s.reason,
+            "failsafe status saying untracked",
+        )
         # The master going untracked holds the slave too.
         world.bodies["d1"].tracked = True
         wait_for(lambda: any(c.mode == "move" for c in world.commands("d1", hover_at)), what="move")
