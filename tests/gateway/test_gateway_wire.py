@@ -73,10 +73,14 @@ def commander(bus: Bus):
     seq = [0]
 
     def send(mode: str, u=(0.0, 0.0, 0.0, 0.0), age_s: float = 0.0) -> float:
+        """Put a command; returns the monotonic time just before the put (the gateway's
+        answer can reach the fake drone before a stamp taken after it)."""
         seq[0] += 1
         stamp = time.time_ns() - int(age_s * 1e9)
-        pub.put(FlightCommand(drone="d1", seq=seq[0], stamp_ns=stamp, mode=mode, u=u, source="t"))
-        return time.monotonic()
+        cmd = FlightCommand(drone="d1", seq=seq[0], stamp_ns=stamp, mode=mode, u=u, source="t")
+        sent = time.monotonic()
+        pub.put(cmd)
+        return sent
 
     return send
 
