@@ -25,7 +25,7 @@ def test_headless_demo_converges_every_slave(tmp_path: Path) -> None:
             "--config",
             str(fleet_file),
             "--headless-for",
-            "25s",
+            "40s",  # the chain converges in about 10 s alone; CI runs it beside the rest
             "--project-directory",
             str(project),
         ),
@@ -35,7 +35,7 @@ def test_headless_demo_converges_every_slave(tmp_path: Path) -> None:
         text=True,
         timeout=240,
     )
-    tail = (result.stdout + result.stderr)[-4000:]
+    tail = result.stdout[-2500:] + "\n--- stderr ---\n" + result.stderr[-2500:]
     assert result.returncode == 0, tail
     assert "every slave converged" in result.stdout, tail
     lines = {line.split(":")[0]: line for line in result.stdout.splitlines() if ": " in line}
