@@ -205,13 +205,6 @@ def _as_segment(segment: object, name: str) -> tuple[Segment6, float, float]:
     return seg, dx / length, dy / length
 
 
-def _frozen(values: FloatArray, what: str) -> FloatArray:
-    if not np.all(np.isfinite(values)):
-        raise GeometryError(f"{what} is not finite (coordinates too large to compute with)")
-    values.setflags(write=False)
-    return values
-
-
 @dataclass(frozen=True)
 class FormationShape:
     """The shape the slave keeps relative to the master.
@@ -419,8 +412,9 @@ def segment_from_pose(
     _axis_angle(axis)
     span_m = _positive_length(span_m, "span_m")
     x, y, z = (float(v) for v in pos)
-    seg = np.array(segment_from_pose_floats(x, y, z, yaw, span_m, axis))
-    return _frozen(seg, "segment from pose")
+    first, second = segment_from_pose_floats(x, y, z, yaw, span_m, axis)
+    _finite_all(first + second, "segment from pose")
+    return _frozen_array(first + second, (2, 3))
 
 
 def segment_from_pose_floats(
@@ -494,34 +488,3 @@ def _body_x_in_xy(x: float, y: float, z: float, w: float) -> tuple[float, float]
     """The body x axis in world, projected on xy: the rotation matrix's r00 and r10."""
     return 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z)
 
-
-def yaw_and_segment_floats(
-    x: float,
-    y: float,
-    z: float,
-    qx: float,
-    qy: float,
-    qz: float,
-    qw: float,
-    span_m: float,
-    axis: SegmentAxis,
-) -> tuple[float, tuple[tuple[float, float, float], tuple[float, float, float]]]:
-    """:func:`yaw_from_quaternion_floats`, then :func:`segment_from_pose_floats`, in one call.
-
-    Mocap ingestion needs both for every body of every frame; written out in one
-    function, the same arithmetic in the same order (so the very same floats)
-    costs one Python call instead of three. The caller vouches for the input as
-    for those two: finite floats, a unit quaternion ``(qx, qy, qz, qw)``,
-    ``span_m`` positive, ``axis`` one of :data:`SegmentAxis`.
-
-    Returns:
-        The yaw, rad, in (-π, π], and the segment's first and second point, m,
-        world ENU.
-    """
-    yaw = math.atan2(2.0 * (qx * qy + qw * qz), 1.0 - 2.0 * (qy * qy + qz * qz))
-    if yaw == -math.pi:
-        yaw = math.pi
-    heading = yaw + AXIS_ANGLE[axis]
-    half = span_m / 2.0
-    hx, hy = half * math.cos(heading), half * math.sin(heading)
-    return yaw, ((x - hx, y - hy, z), (x + hx, y + hy, z))

@@ -23,7 +23,7 @@ from pydantic_core import to_json
 from typing_extensions import TypedDict  # pydantic needs it, not typing's, before Python 3.12
 
 from services.mocap.gate import Quat, Vec3, Verdict
-from shared.geometry import SegmentAxis, yaw_and_segment_floats
+from shared.geometry import SegmentAxis, segment_from_pose_floats, yaw_from_quaternion_floats
 from shared.models.base import Quaternion
 from shared.models.pose import PoseQuality
 
@@ -113,8 +113,8 @@ def encode_body_poses(
     out = []
     for spec, (_, position, quaternion, tracked, quality, _) in verdicts:
         x, y, z = position
-        qx, qy, qz, qw = quaternion
-        yaw, segment = yaw_and_segment_floats(x, y, z, qx, qy, qz, qw, spec.span_m, spec.axis)
+        yaw = yaw_from_quaternion_floats(*quaternion)
+        segment = segment_from_pose_floats(x, y, z, yaw, spec.span_m, spec.axis)
         numbers = numbers_json(
             {"position": position, "quaternion": quaternion, "yaw": yaw, "segment": segment}
         )

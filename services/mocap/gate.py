@@ -60,10 +60,6 @@ class Verdict(NamedTuple):
     measured_ns: int
 
 
-#: What ``Verdict(...)`` calls once its Python-level ``__new__`` has packed the fields.
-_new_verdict = tuple.__new__
-
-
 @dataclass(slots=True)
 class _Body:
     position: Vec3 | None = None
@@ -119,13 +115,8 @@ class Gate:
         Returns None only for a body that has never had a trusted reading and
         still has none: there is no pose to report for it.
 
-        This runs for every body of every frame (50 bodies at 1 kHz), so the
-        common case, a finite reading within reach of the last trusted one, is
-        written out inline: no ``_Body`` made per call, no ``reach()`` or
-        ``_trust()`` call, no ``max()``, and the Verdict made as ``Verdict()``
-        makes it, minus the Python-level ``__new__`` that NamedTuple adds (half
-        the cost). It computes exactly what those do; the rarer outcomes
-        (missing, non-finite, first reading, jump) take the general path.
+        This runs for every body of every frame (50 bodies at 1 kHz): a body's
+        state is made once, not per call, and a jump's handling is apart.
         """
         state = self._bodies.get(body)
         if state is None:
@@ -140,18 +131,7 @@ class Gate:
             return self._untrusted(body, state, "stale")
         p, q = pose
         last = state.position
-        if last is not None:
-            dt_ns = t_ns - state.trusted_ns
-            config = self.config
-            # config.reach(dt_ns), inline.
-            reach = config.max_speed_mps * (dt_ns if dt_ns > 0 else 0) / 1e9 + config.jump_margin_m
-            if math.dist(p, last) <= reach:
-                state.position, state.quaternion, state.trusted_ns = p, q, t_ns
-                if state.candidate is not None:
-                    state.candidate = None
-                    state.candidate_count = 0
-                state.quality = "ok"
-                return _new_verdict(Verdict, (body, p, q, True, "ok", t_ns))
+        if last is not None and math.dist(p, last) > self.config.reach(t_ns - state.trusted_ns):
             return self._jump(body, state, p, q, t_ns)
         return self._trust(body, state, p, q, t_ns)
 

@@ -351,8 +351,7 @@ class DefaultLaw:
         dist = float(error.distance_m)
         dt = float(dt)
         w_goal = float(goal_yaw_rate)
-        scalars = (theta, psi, dist, dt, w_goal)
-        if not math.isfinite(sum(scalars)) and not all(math.isfinite(x) for x in scalars):
+        if not all(math.isfinite(x) for x in (theta, psi, dist, dt, w_goal)):
             raise GeometryError(
                 f"θ, ψ, |T|, dt and goal yaw rate must be finite: {theta, psi, dist, dt, w_goal}"
             )

@@ -238,28 +238,26 @@ def _number(description: str) -> Json:
     return {"type": "number", "description": description}
 
 
-def _time_schema(description: str) -> Json:
+def _seconds_schema(title: str, description: str, *, signed: bool) -> Json:
+    """Foxglove's ``time`` (``signed=False``: sec ≥ 0) or ``duration``: {sec, nsec}."""
+    sec: Json = {"type": "integer"} if signed else {"type": "integer", "minimum": 0}
     return {
         "type": "object",
-        "title": "time",
+        "title": title,
         "description": description,
         "properties": {
-            "sec": {"type": "integer", "minimum": 0},
+            "sec": sec,
             "nsec": {"type": "integer", "minimum": 0, "maximum": _NS_PER_S - 1},
         },
     }
+
+
+def _time_schema(description: str) -> Json:
+    return _seconds_schema("time", description, signed=False)
 
 
 def _duration_schema(description: str) -> Json:
-    return {
-        "type": "object",
-        "title": "duration",
-        "description": description,
-        "properties": {
-            "sec": {"type": "integer"},
-            "nsec": {"type": "integer", "minimum": 0, "maximum": _NS_PER_S - 1},
-        },
-    }
+    return _seconds_schema("duration", description, signed=True)
 
 
 def _vector3_schema(description: str) -> Json:

@@ -22,7 +22,6 @@ from services.sim.natnet import world_to_vendor
 from shared.geometry import (
     segment_from_pose,
     segment_from_pose_floats,
-    yaw_and_segment_floats,
     yaw_from_quaternion,
     yaw_from_quaternion_floats,
 )
@@ -94,7 +93,11 @@ def test_segment_is_centred_along_the_turned_axis(axis, yaw, direction) -> None:
     np.testing.assert_allclose(seg[1] - seg[0], 0.5 * np.array(direction), atol=1e-12)
 
 
-def make_ingestor(rate_hz: float = 100.0) -> tuple[Ingestor, list[BodyPose], list[MocapFrame]]:
+def make_ingestor(
+    rate_hz: float = 100.0, order: list[str] | None = None
+) -> tuple[Ingestor, list[BodyPose], list[MocapFrame]]:
+    """An ingestor of d1 (rigid body Drone1) and the pointer, y up; ``order``, if
+    given, gets each put in turn: a body id, or "frame"."""
     poses: list[BodyPose] = []
     frames: list[MocapFrame] = []
 
@@ -102,6 +105,13 @@ def make_ingestor(rate_hz: float = 100.0) -> tuple[Ingestor, list[BodyPose], lis
         pose = BodyPose.model_validate_json(payload)  # the wire JSON must validate
         assert pose.body == body
         poses.append(pose)
+        if order is not None:
+            order.append(body)
+
+    def on_frame(payload: bytes) -> None:
+        frames.append(MocapFrame.model_validate_json(payload))
+        if order is not None:
+            order.append("frame")
 
     specs = [BodySpec("d1", "Drone1", 0.5, "+y"), BodySpec("pointer", "pointer", 0.5, "+x")]
     ing = Ingestor(
@@ -111,7 +121,7 @@ def make_ingestor(rate_hz: float = 100.0) -> tuple[Ingestor, list[BodyPose], lis
         up_axis="y",
         rate_hz=rate_hz,
         publish_pose=on_pose,
-        publish_frame=lambda payload: frames.append(MocapFrame.model_validate_json(payload)),
+        publish_frame=on_frame,
     )
     return ing, poses, frames
 
@@ -217,8 +227,9 @@ def test_awkward_floats_come_back_exactly(value: float) -> None:
     assert [math.copysign(1.0, v) for v in decoded.position] == [
         math.copysign(1.0, v) for v in position
     ]
-    yaw, segment = yaw_and_segment_floats(*position, *q, 0.5, "+y")
-    assert decoded.yaw == yaw and decoded.segment == segment
+    yaw = yaw_from_quaternion_floats(*q)
+    assert decoded.yaw == yaw
+    assert decoded.segment == segment_from_pose_floats(*position, yaw, 0.5, "+y")
     assert text == decoded.model_dump_json().encode()
 
 
@@ -228,26 +239,6 @@ pose_readings = st.tuples(
         lambda q: 1e-3 < math.sqrt(sum(v * v for v in q)) < 1e6
     ),
 )
-
-
-@given(
-    position=st.tuples(finite, st.one_of(finite, tiny), finite),
-    quaternion=st.tuples(finite, finite, finite, finite).filter(
-        lambda q: 1e-3 < math.sqrt(sum(v * v for v in q)) < 1e6
-    ),
-    span=st.floats(min_value=1e-3, max_value=10.0),
-    axis=st.sampled_from(["+x", "-x", "+y", "-y"]),
-)
-def test_yaw_and_segment_floats_are_the_two_functions_exactly(
-    position, quaternion, span, axis
-) -> None:
-    norm = math.sqrt(sum(v * v for v in quaternion))
-    q = tuple(v / norm for v in quaternion)
-    yaw = yaw_from_quaternion_floats(*q)
-    assert yaw_and_segment_floats(*position, *q, span, axis) == (
-        yaw,
-        segment_from_pose_floats(*position, yaw, span, axis),
-    )
 
 
 @given(
@@ -308,20 +299,11 @@ def test_nothing_non_finite_reaches_the_wire(frames) -> None:
 def test_the_frame_is_put_before_the_bodies_poses() -> None:
     """Controllers react to the MocapFrame: it goes out first, then each body's pose."""
     order: list[str] = []
-    specs = [BodySpec("d1", "Drone1", 0.5, "+y"), BodySpec("d2", "Drone2", 0.5, "+y")]
-    ing = Ingestor(
-        specs,
-        Gate(),
-        source="test",
-        up_axis="z",
-        rate_hz=100.0,
-        publish_pose=lambda body, payload: order.append(body),
-        publish_frame=lambda payload: order.append("frame"),
-    )
+    ing, _, _ = make_ingestor(order=order)
     q = (0.0, 0.0, 0.0, 1.0)
-    ing.ingest({"Drone1": ((0.0, 1.0, 0.0), q), "Drone2": ((1.0, 1.0, 0.0), q)}, 10_000_000)
-    ing.ingest({"Drone2": ((1.0, 1.0, 0.0), q)}, 20_000_000)
-    assert order == ["frame", "d1", "d2", "frame", "d1", "d2"]
+    ing.ingest({"Drone1": ((0.0, 1.0, 0.0), q), "pointer": ((1.0, 1.0, 0.0), q)}, 10_000_000)
+    ing.ingest({"pointer": ((1.0, 1.0, 0.0), q)}, 20_000_000)
+    assert order == ["frame", "d1", "pointer", "frame", "d1", "pointer"]
 
 
 def test_ingestor_drops_non_finite_and_marks_missing_stale() -> None:
