@@ -463,6 +463,39 @@ def add_fleet_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+class _DroneIds(argparse.Action):
+    """``--drone d1 --drone d2,d3`` -> ``["d1", "d2", "d3"]``, in order, each once."""
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: object,
+        option_string: str | None = None,
+    ) -> None:
+        drones: list[str] = list(getattr(namespace, self.dest, None) or [])
+        for ident in str(values).split(","):
+            ident = ident.strip()
+            if not ident:
+                parser.error(f"{option_string}: an empty drone id in '{values}'")
+            if ident in drones:
+                parser.error(f"{option_string}: drone '{ident}' is named twice")
+            drones.append(ident)
+        setattr(namespace, self.dest, drones)
+
+
 def add_drone_argument(parser: argparse.ArgumentParser) -> None:
-    """``--drone ID``, for the per-drone services."""
-    parser.add_argument("--drone", required=True, metavar="ID", help="the drone's id, e.g. d1")
+    """``--drone ID``, for the per-drone services: repeatable, or comma-separated, for a
+    process that holds several drones (``args.drone`` is the list of ids)."""
+    parser.add_argument(
+        "--drone",
+        required=True,
+        action=_DroneIds,
+        metavar="ID",
+        help="the drone's id, e.g. d1; repeat it (or d1,d2,...) to hold several drones",
+    )
+
+
+def drones_of(fleet: Fleet, idents: list[str]) -> list[DroneConfig]:
+    """The drones ``idents`` of ``fleet``; KeyError names the first unknown one."""
+    return [fleet.drone(ident) for ident in idents]

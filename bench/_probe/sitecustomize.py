@@ -53,7 +53,7 @@ def _install(out_dir: str) -> None:
 
         loop.Controller._publish_command = timed_publish  # type: ignore[method-assign]
     else:
-        from services.gateway import main
+        from services.gateway import gateway as main
 
         def timed_on_command(self, command):  # type: ignore[no-untyped-def]
             t0 = time.time_ns()
