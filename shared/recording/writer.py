@@ -26,11 +26,13 @@ Rotation: with a split size or duration, the recording is a numbered set of
 complete MCAP files (``run_000.mcap``, ``run_001.mcap``, ...); each part has its
 own header, ``wingman`` metadata, schemas, channels, summary and index.
 
-Derived channels: each ``BodyPose`` on the recorder's prefix also gives the
+Derived channels: a ``BodyPose`` on the recorder's prefix also gives the
 Foxglove messages of :mod:`shared.recording.foxglove` (``/<prefix>/tf``,
 ``/<prefix>/scene``), written right after the pose into the same part, with the
-pose's ``log_time`` and ``publish_time``. Their schemas and channels are
-registered lazily per part like every other.
+pose's ``log_time`` and ``publish_time``: at most ``derived_rate_hz`` times a
+second per body (by the poses' own stamps), and always when a body is lost or
+found again. Their schemas and channels are registered lazily per part like
+every other.
 """
 
 from __future__ import annotations
@@ -73,6 +75,8 @@ METADATA_NAME = "wingman"
 DEFAULT_CHUNK_SIZE = 1024 * 1024
 #: ...and at least this often, s.
 DEFAULT_FLUSH_INTERVAL_S = 1.0
+#: Derived Foxglove messages per body and second, at most (the poses keep their full rate).
+DEFAULT_DERIVED_RATE_HZ = 20.0
 #: Bytes a message record adds to its payload inside a chunk (opcode, length,
 #: channel, sequence, two times) and in its message index entry.
 MESSAGE_OVERHEAD = 1 + 8 + 2 + 4 + 8 + 8 + 16
@@ -177,6 +181,8 @@ class FlightRecorder:
             that a power cut loses little more than a crash.
         compression: of the chunks.
         clock: monotonic seconds, for the flush timer.
+        derived_rate_hz: most derived Foxglove messages per body and second;
+            None derives every pose.
     """
 
     def __init__(
@@ -193,6 +199,7 @@ class FlightRecorder:
         fsync: bool = True,
         compression: CompressionType = CompressionType.ZSTD,
         clock: Callable[[], float] = time.monotonic,
+        derived_rate_hz: float | None = DEFAULT_DERIVED_RATE_HZ,
     ) -> None:
         if chunk_size <= 0:
             raise ValueError(f"chunk_size must be positive, got {chunk_size}")
@@ -221,6 +228,11 @@ class FlightRecorder:
         self._last_flush = clock()
         self._part: _Part | None = None
         self._closed = False
+        if derived_rate_hz is not None and not derived_rate_hz > 0:
+            raise ValueError(f"derived_rate_hz must be positive, got {derived_rate_hz}")
+        self._derived_period_ns = 0 if derived_rate_hz is None else round(1e9 / derived_rate_hz)
+        #: per body: (stamp_ns the next derived pose is due, tracked of the last derived)
+        self._derived_due: dict[str, tuple[int, bool]] = {}
         self._open_part(0)
         if fsync:
             self._syncer = _BackgroundSync()
@@ -276,7 +288,7 @@ class FlightRecorder:
             if publish_time_ns is None:
                 publish_time_ns = stamp if _valid_time(stamp) else log_time_ns
             derived: list[DerivedMessage] = []
-            if isinstance(message, BodyPose):
+            if isinstance(message, BodyPose) and self._derive_now(message):
                 derived = derived_messages(message, self.keys.prefix)
             size = len(payload) + sum(len(d.data) + MESSAGE_OVERHEAD for d in derived)
             self._rotate_if_due(log_time_ns, size)
@@ -289,6 +301,20 @@ class FlightRecorder:
                 self.stats.derived[extra.topic] += 1
             self.flush_if_due()
             return True
+
+    def _derive_now(self, pose: BodyPose) -> bool:
+        """Whether this pose gets its derived messages: the body's first, one whose
+        tracking changed, or one that is due. Deadlines advance by one period (less a
+        tenth for jitter), so 120 Hz poses thinned to 20 Hz give 20, not 17."""
+        period = self._derived_period_ns
+        last = self._derived_due.get(pose.body)
+        if last is not None and last[1] == pose.tracked and pose.stamp_ns < last[0] - period // 10:
+            return False
+        due = pose.stamp_ns + period
+        if last is not None and last[1] == pose.tracked and pose.stamp_ns - last[0] < period:
+            due = last[0] + period
+        self._derived_due[pose.body] = (due, pose.tracked)
+        return True
 
     def _add(
         self,

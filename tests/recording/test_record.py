@@ -104,7 +104,9 @@ def test_record_then_read_back(bus: Bus, zenoh_router: str, tmp_path: Path, samp
     for key, message in sent:
         expected.setdefault(key, []).append(message)
     assert got == expected
-    poses = sum(isinstance(m, BodyPose) for _, m in sent)
+    # The samples' stamps are 1 ns apart: within a derived period, so each body's first
+    # pose is derived and the rest are thinned out (every pose itself is kept, above).
+    poses = len({m.body for _, m in sent if isinstance(m, BodyPose)})
     assert derived == {"/wingman/tf": poses, "/wingman/scene": poses}
     assert metadata["wingman"]["fleet"] == (ROOT / "config" / "fleet.yaml").read_text()
     assert metadata["wingman"]["keys"] == "wingman/**"
