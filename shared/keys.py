@@ -60,9 +60,40 @@ class Keys:
         return f"{self.prefix}/sim/occlude"
 
     def alive(self, role: str = "*", ident: str = "*") -> str:
-        """A liveliness token per process."""
-        return f"{self.prefix}/alive/{role}/{ident}"
+        """A process's liveliness token (``*``: any role, any id)."""
+        return self.alive_under(f"{role}/{ident}")
+
+    def alive_all(self) -> str:
+        """Every liveliness token under this prefix."""
+        return self.alive_under("**")
+
+    def alive_under(self, path: str) -> str:
+        """``{prefix}/alive/{path}``: ``path`` is ``role/id`` or a pattern (``sim/*``), as a
+        compose health check names it."""
+        return f"{self.prefix}/alive/{path}"
+
+    def parse_alive(self, key: str) -> tuple[str, str] | None:
+        """(role, id) of a liveliness token's key under this prefix; None for any other key."""
+        head = self.alive_under("")
+        if not key.startswith(head):
+            return None
+        role, _, ident = key[len(head) :].partition("/")
+        return (role, ident) if ident else None
 
     def all(self) -> str:
         """Every Wingman key under this prefix."""
         return f"{self.prefix}/**"
+
+    def relative(self, key: str) -> str | None:
+        """``key`` without this prefix (``bodies/d1/pose``), or None if it is not under it."""
+        head = f"{self.prefix}/"
+        return key[len(head) :] if key.startswith(head) else None
+
+    def moved(self, key: str, to: Keys) -> str:
+        """``key`` under ``to``'s prefix instead of this one; a key not under this one as it is."""
+        rest = self.relative(key)
+        return key if rest is None else f"{to.prefix}/{rest}"
+
+
+#: The key space under any prefix: patterns for a recording, whatever prefix it was made with.
+ANY_PREFIX = Keys("**")

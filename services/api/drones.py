@@ -21,18 +21,18 @@ from shared.models import FormationAssignment
 
 def services_in(snapshot: Snapshot, keys: Keys, ident: str | None = None) -> list[ServiceOut]:
     """The liveliness tokens ``{prefix}/alive/{role}/{id}`` alive now (only ``ident``'s, if set)."""
-    head = f"{keys.prefix}/alive/"
     out: list[ServiceOut] = []
     for key, since_ns in sorted(snapshot.alive.items()):
-        if not key.startswith(head):
+        token = keys.parse_alive(key)
+        if token is None:
             continue
-        role, _, rest = key[len(head) :].partition("/")
-        if not rest or (ident is not None and rest != ident):
+        role, token_id = token
+        if ident is not None and token_id != ident:
             continue
         out.append(
             ServiceOut(
                 role=role,
-                id=rest,
+                id=token_id,
                 key=key,
                 alive_for_s=max(0.0, (snapshot.now_ns - since_ns) / 1e9),
             )

@@ -56,6 +56,7 @@ from services.report.summary import ReportSummary
 from shared.bus import Bus, ZenohOptions
 from shared.errors import WingmanError
 from shared.fleet import Fleet, load_fleet
+from shared.keys import Keys
 from shared.models.formation import Law
 from shared.recording.reader import read_messages
 
@@ -416,6 +417,7 @@ def slave_results(
     band (the report's metrics with a hold window of 0), and its pose and command
     rates over the episode (assignment to the end), from the recording."""
     flight = load_flight(recording)
+    keys = Keys(prefix)
     by_drone = {r.drone: r for r in summary.slaves}
     out: list[SlaveResult] = []
     for drone in scenario.drones:
@@ -431,12 +433,11 @@ def slave_results(
         )
         start, end = report.start_ns, report.start_ns + int(duration_s * 1e9)
         poses = commands = 0
-        for message in read_messages(
-            recording, [f"{prefix}/bodies/{drone}/pose", f"{prefix}/drones/{drone}/cmd"]
-        ):
+        pose_key = keys.body_pose(drone)
+        for message in read_messages(recording, [pose_key, keys.command(drone)]):
             if not start <= message.log_time_ns < end:
                 continue
-            if message.key.endswith("/pose"):
+            if message.key == pose_key:
                 poses += 1
             elif getattr(message.message, "source", None) == "controller":
                 commands += 1

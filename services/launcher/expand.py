@@ -29,6 +29,7 @@ from services.launcher.compose import (
 )
 from shared.config_file import Problem
 from shared.errors import ConfigError
+from shared.keys import DEFAULT_PREFIX, Keys
 
 _DRONE_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_-]*\Z")
 _SHELL_PUNCTUATION = set("();<>|&")
@@ -329,8 +330,8 @@ def _health(
         return HealthSpec("http", url, **timing)  # type: ignore[arg-type]
     if hc.liveliness is not None:
         key = _sub(hc.liveliness, ("healthcheck", "liveliness"), values, environ)
-        prefix = values.get("prefix", "wingman")
-        return HealthSpec("liveliness", f"{prefix}/alive/{key}", **timing)  # type: ignore[arg-type]
+        alive = Keys(values.get("prefix", DEFAULT_PREFIX)).alive_under(key)
+        return HealthSpec("liveliness", alive, **timing)  # type: ignore[arg-type]
     assert hc.test is not None
     test = tuple(
         _sub(a, ("healthcheck", "test", i), values, environ) for i, a in enumerate(hc.test)

@@ -30,6 +30,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
+from shared.keys import ANY_PREFIX
 from shared.models.pose import BodyPose
 from shared.recording.reader import read_messages
 from shared.trajectory import PoseSample, read_trajectory
@@ -41,7 +42,7 @@ LIBMOTIONCAPTURE_SOURCES = ("optitrack", "vicon", "qualisys", "vrpn", "mock")
 NAT_CONNECT = 0
 NAT_SERVERINFO = 1
 #: The poses in a recording, under whatever prefix it was made with.
-POSE_PATTERN = "**/bodies/*/pose"
+POSE_PATTERN = ANY_PREFIX.body_pose("*")
 
 
 @dataclass(frozen=True)

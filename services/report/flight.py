@@ -22,6 +22,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
+from shared.keys import ANY_PREFIX
 from shared.models import BodyPose, FormationAssignment, FormationStatus, SimTruth
 from shared.recording import read_messages
 
@@ -30,10 +31,10 @@ IntArray = npt.NDArray[np.int64]
 
 #: Key expressions of what a report reads, under any prefix.
 REPORT_KEYS = (
-    "**/bodies/*/pose",
-    "**/drones/*/formation/status",
-    "**/formations/*",
-    "**/sim/truth",
+    ANY_PREFIX.body_pose("*"),
+    ANY_PREFIX.formation_status("*"),
+    ANY_PREFIX.formation("*"),
+    ANY_PREFIX.sim_truth(),
 )
 
 

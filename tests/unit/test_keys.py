@@ -1,0 +1,38 @@
+"""The key space: liveliness keys, parsing them, moving a key to another prefix."""
+
+from __future__ import annotations
+
+from shared.keys import ANY_PREFIX, Keys
+
+
+def test_liveliness_keys() -> None:
+    keys = Keys("lab")
+    assert keys.alive("gateway", "d1") == "lab/alive/gateway/d1"
+    assert keys.alive("mocap") == "lab/alive/mocap/*"
+    assert keys.alive_all() == "lab/alive/**"
+    assert keys.alive_under("sim/*") == "lab/alive/sim/*"
+
+
+def test_parse_alive_gives_role_and_id_under_its_own_prefix_only() -> None:
+    keys = Keys("lab")
+    assert keys.parse_alive("lab/alive/gateway/d1") == ("gateway", "d1")
+    assert keys.parse_alive("lab/alive/record/host/x") == ("record", "host/x")
+    assert keys.parse_alive("lab/alive/router") is None  # no id
+    assert keys.parse_alive("other/alive/gateway/d1") is None
+    assert keys.parse_alive("lab/drones/d1/cmd") is None
+    assert keys.parse_alive("lab-b/alive/gateway/d1") is None
+
+
+def test_relative_and_moved() -> None:
+    a, b = Keys("lab-a"), Keys("lab-b")
+    assert a.relative(a.command("d1")) == "drones/d1/cmd"
+    assert a.relative("lab-ab/drones/d1/cmd") is None
+    assert a.moved(a.command("d1"), b) == b.command("d1")
+    assert a.moved("elsewhere/drones/d1/cmd", b) == "elsewhere/drones/d1/cmd"
+    assert a.moved(a.command("d1"), a) == a.command("d1")
+
+
+def test_any_prefix_patterns() -> None:
+    assert ANY_PREFIX.body_pose("*") == "**/bodies/*/pose"
+    assert ANY_PREFIX.mocap_frame() == "**/mocap/frame"
+    assert ANY_PREFIX.formation("*") == "**/formations/*"
