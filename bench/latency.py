@@ -314,9 +314,9 @@ def reaction(seconds: float, rate_hz: float, tmp: Path, probe: Path | None = Non
                   env=probed)  # fmt: skip
             with Bus(ZenohOptions(connect=(endpoint,))) as bus:
 
-                def on_pose(sample: object) -> None:
+                def on_pose(_key: str, payload: bytes) -> None:
                     if recording.is_set():
-                        m = _FRAME.search(sample.payload.to_bytes()[:80])  # type: ignore[attr-defined]
+                        m = _FRAME.search(payload[:80])
                         if m:
                             frames[int(m.group(1))] = int(m.group(2))
 
@@ -324,7 +324,7 @@ def reaction(seconds: float, rate_hz: float, tmp: Path, probe: Path | None = Non
                     if recording.is_set() and cmd.source == "controller":
                         commands.append(cmd)
 
-                bus.session.declare_subscriber(bus.keys.body_pose("pointer"), on_pose)
+                bus.subscribe_raw(bus.keys.body_pose("pointer"), on_pose)
                 seen: list[FlightCommand] = []
                 bus.subscribe(bus.keys.command("d1"), FlightCommand, seen.append)
                 bus.subscribe(bus.keys.command("d1"), FlightCommand, on_command)

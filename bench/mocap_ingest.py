@@ -58,13 +58,13 @@ lat = []
 stamp = re.compile(rb'"stamp_ns":(\\d+)')
 stop = threading.Event()
 signal.signal(signal.SIGTERM, lambda *_: stop.set())
-def on_frame(sample):
+def on_frame(key, payload):
     now = time.time_ns()
-    m = stamp.search(sample.payload.to_bytes()[:120])
+    m = stamp.search(payload[:120])
     lat.append(now - int(m.group(1)))
 with Bus(ZenohOptions(connect=(endpoint,), prefix="benchmocap")) as bus:
-    bus.session.declare_subscriber("benchmocap/mocap/frame", on_frame)
-    bus.session.declare_subscriber("benchmocap/bodies/*/pose", lambda s: None)
+    bus.subscribe_raw(bus.keys.mocap_frame(), on_frame)
+    bus.subscribe_raw(bus.keys.body_pose("*"), lambda key, payload: None)
     open(out + ".ready", "w").close()
     stop.wait()
 open(out, "w").write(" ".join(map(str, lat)))

@@ -37,6 +37,7 @@ from shared.keys import DEFAULT_PREFIX, Keys
 log = logging.getLogger(__name__)
 
 M = TypeVar("M", bound=BaseModel)
+E = TypeVar("E")
 Mode = Literal["client", "peer", "router"]
 JSON = zenoh.Encoding.APPLICATION_JSON
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
@@ -159,6 +160,25 @@ class Publisher(Generic[M]):
         self._publisher.put(message.__pydantic_serializer__.to_json(message))
 
 
+class RawPublisher:
+    """Puts ready-made JSON bytes on one key.
+
+    ``put`` is the zenoh publisher's own bound method, so a put costs one call and
+    nothing more; the JSON encoding was declared once with the publisher and is not
+    passed again (mocap ingestion's hot path: ``docs/benchmarks.md``).
+    """
+
+    __slots__ = ("_publisher", "put")
+
+    def __init__(self, publisher: zenoh.Publisher) -> None:
+        self._publisher = publisher
+        self.put: Callable[[bytes], None] = publisher.put
+
+    def undeclare(self) -> None:
+        """Stop publishing on the key (closing the bus does it too)."""
+        self._publisher.undeclare()
+
+
 @dataclass
 class DropCounter:
     """Malformed payloads per key; each key is logged once at WARNING."""
@@ -217,22 +237,50 @@ class Bus:
         if session is not None:
             session.close()
 
-    @property
-    def session(self) -> zenoh.Session:
-        """The open zenoh session."""
+    def _opened(self) -> zenoh.Session:
+        """The open zenoh session; only this class touches it."""
         if self._session is None:
             raise RuntimeError("the bus is not open; use it in a 'with' block")
         return self._session
 
+    def _keep(self, entity: E) -> E:
+        self._entities.append(entity)
+        return entity
+
+    @property
+    def zid(self) -> str:
+        """This session's Zenoh id."""
+        return str(self._opened().zid())
+
     def publisher(self, key: str, *, express: bool = True) -> Publisher:
         """A typed publisher on ``key``. ``express`` sends at once, unbatched."""
-        pub = self.session.declare_publisher(key, encoding=JSON, express=express)
-        self._entities.append(pub)
-        return Publisher(pub)
+        return Publisher(self._declare_publisher(key, express=express))
 
-    def put(self, key: str, message: BaseModel) -> None:
-        """Send one message without declaring a publisher."""
-        self.session.put(key, message.model_dump_json().encode(), encoding=JSON)
+    def raw_publisher(self, key: str, *, express: bool = True, block: bool = False) -> RawPublisher:
+        """A publisher of ready-made JSON bytes on ``key`` (mocap's fast path, replay).
+
+        ``block`` waits when Zenoh's queues are full instead of dropping (its default).
+        """
+        return RawPublisher(self._declare_publisher(key, express=express, block=block))
+
+    def _declare_publisher(
+        self, key: str, *, express: bool, block: bool = False
+    ) -> zenoh.Publisher:
+        congestion = zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP
+        return self._keep(
+            self._opened().declare_publisher(
+                key, encoding=JSON, express=express, congestion_control=congestion
+            )
+        )
+
+    def put(self, key: str, message: BaseModel | bytes) -> None:
+        """Send one message (bytes: ready-made JSON, sent as they are) without a publisher."""
+        payload = message if isinstance(message, bytes) else message.model_dump_json().encode()
+        self._opened().put(key, payload, encoding=JSON)
+
+    def delete(self, key: str) -> None:
+        """Delete ``key``: subscribers get a sample of kind DELETE, without payload."""
+        self._opened().delete(key)
 
     def subscribe(
         self,
@@ -262,21 +310,43 @@ class Bus:
             except Exception:
                 log.exception("callback for %s failed", sample.key_expr)
 
-        sub = self.session.declare_subscriber(key, on_sample)
-        self._entities.append(sub)
-        return sub
+        return self._keep(self._opened().declare_subscriber(key, on_sample))
+
+    def subscribe_raw(
+        self,
+        key: str,
+        on_put: Callable[[str, bytes], None],
+        on_delete: Callable[[str], None] | None = None,
+    ) -> zenoh.Subscriber:
+        """Call ``on_put(key, payload)`` with each put's bytes, undecoded, and
+        ``on_delete(key)`` with each delete (ignored if None). A callback that
+        raises is logged; the subscription goes on."""
+        return self._keep(
+            self._opened().declare_subscriber(key, _sample_handler(on_put, on_delete))
+        )
 
     def alive(self, role: str, ident: str) -> zenoh.LivelinessToken:
         """Declare this process's liveliness token at ``{prefix}/alive/{role}/{ident}``."""
-        token = self.session.liveliness().declare_token(self.keys.alive(role, ident))
-        self._entities.append(token)
-        return token
+        return self._keep(self._opened().liveliness().declare_token(self.keys.alive(role, ident)))
 
     def alive_now(self, key: str = "", timeout_s: float = 1.0) -> list[str]:
         """Keys of the liveliness tokens alive now under ``key`` (default: all)."""
-        key = key or f"{self.keys.prefix}/alive/**"
-        replies = self.session.liveliness().get(key, timeout=timeout_s)
+        replies = self._opened().liveliness().get(key or self.keys.alive_all(), timeout=timeout_s)
         return sorted(str(r.ok.key_expr) for r in replies if r.ok is not None)
+
+    def watch_alive(
+        self, on_change: Callable[[str, bool], None], key: str = ""
+    ) -> zenoh.Subscriber:
+        """Call ``on_change(token_key, alive)`` as liveliness tokens under ``key`` (default:
+        all) appear (True) and vanish (False); the tokens alive already come first."""
+        handler = _sample_handler(
+            lambda token, _payload: on_change(token, True), lambda token: on_change(token, False)
+        )
+        return self._keep(
+            self._opened()
+            .liveliness()
+            .declare_subscriber(key or self.keys.alive_all(), handler, history=True)
+        )
 
     def serve(
         self, key: str, answer: Callable[[str], Iterable[tuple[str, BaseModel]]]
@@ -290,21 +360,42 @@ class Bus:
             except Exception:
                 log.exception("queryable %s failed", key)
 
-        queryable = self.session.declare_queryable(key, on_query)
-        self._entities.append(queryable)
-        return queryable
+        return self._keep(self._opened().declare_queryable(key, on_query))
+
+    def query_raw(self, selector: str, timeout_s: float = 1.0) -> list[tuple[str, bytes]]:
+        """Ask the queryables on ``selector``: (key, payload) of each good reply, undecoded."""
+        return [
+            (str(reply.ok.key_expr), reply.ok.payload.to_bytes())
+            for reply in self._opened().get(selector, timeout=timeout_s)
+            if reply.ok is not None
+        ]
 
     def query(self, selector: str, model: type[M], timeout_s: float = 1.0) -> list[M]:
         """Ask the queryables on ``selector``; malformed replies are dropped and counted."""
         out: list[M] = []
-        for reply in self.session.get(selector, timeout=timeout_s):
-            if reply.ok is None:
-                continue
+        for key, payload in self.query_raw(selector, timeout_s):
             try:
-                out.append(decode(model, reply.ok.payload.to_bytes()))
+                out.append(decode(model, payload))
             except ValidationError as err:
-                self.dropped.drop(str(reply.ok.key_expr), _short(err))
+                self.dropped.drop(key, _short(err))
         return out
+
+
+def _sample_handler(
+    on_put: Callable[[str, bytes], None], on_delete: Callable[[str], None] | None
+) -> Callable[[zenoh.Sample], None]:
+    """A zenoh sample callback: puts to ``on_put``, deletes to ``on_delete``; never raises."""
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        try:
+            if sample.kind == zenoh.SampleKind.PUT:
+                on_put(str(sample.key_expr), sample.payload.to_bytes())
+            elif on_delete is not None:
+                on_delete(str(sample.key_expr))
+        except Exception:
+            log.exception("callback for %s failed", sample.key_expr)
+
+    return on_sample
 
 
 def _short(err: ValidationError) -> str:

@@ -13,7 +13,7 @@ and ``/readyz`` says when Zenoh is up. Once up it
 * republishes every current assignment (``put`` on ``formations/{drone}``).
 
 A cleared assignment is sent as a Zenoh *delete* on ``formations/{drone}``
-(``session.delete``): an empty FormationAssignment is not a valid model, so a
+(``Bus.delete``): an empty FormationAssignment is not a valid model, so a
 subscriber sees a sample of kind DELETE and no payload, and the queryable no
 longer answers for that drone.
 
@@ -256,7 +256,7 @@ class ZenohLive:
                 self.publish_assignment(assignment)
             log.info(
                 "zenoh session %s up; %d assignment(s) republished",
-                bus.session.zid(),
+                bus.zid,
                 len(republished),
             )
             return
@@ -267,13 +267,7 @@ class ZenohLive:
         bus.subscribe(keys.body_pose("*"), BodyPose, self.state.on_pose)
         bus.subscribe(keys.telemetry("*"), Telemetry, self.state.on_telemetry)
         bus.subscribe(keys.formation_status("*"), FormationStatus, self.state.on_status)
-
-        def on_token(sample: zenoh.Sample) -> None:
-            self.state.on_alive(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)
-
-        self._liveliness = bus.session.liveliness().declare_subscriber(
-            f"{keys.prefix}/alive/**", on_token, history=True
-        )
+        self._liveliness = bus.watch_alive(self.state.on_alive)
         bus.serve(keys.formation("**"), self._answer)
 
     def _answer(self, selector: str) -> list[tuple[str, BaseModel]]:
@@ -296,7 +290,7 @@ class ZenohLive:
     def publish_clear(self, drone: str) -> None:
         with self._lock:
             if self._bus is not None and self._ready:
-                self._bus.session.delete(self.keys.formation(drone))
+                self._bus.delete(self.keys.formation(drone))
 
     def send_command(self, command: FlightCommand) -> None:
         with self._lock:

@@ -107,22 +107,12 @@ class AssignmentStore:
     def start(self, bus: Bus, query_timeout_s: float = 1.0) -> None:
         """Subscribe to the key, then ask the queryable for the assignment in force."""
         key = bus.keys.formation(self.drone)
-
-        def on_sample(sample: zenoh.Sample) -> None:
-            try:
-                if sample.kind == zenoh.SampleKind.DELETE:
-                    self.delete()
-                else:
-                    self.put(sample.payload.to_bytes())
-            except Exception:
-                log.exception("assignment callback failed")
-
-        self._subscriber = bus.session.declare_subscriber(key, on_sample)
+        self._subscriber = bus.subscribe_raw(
+            key, lambda _key, payload: self.put(payload), lambda _key: self.delete()
+        )
         try:
-            replies = bus.session.get(key, timeout=query_timeout_s)
-            for reply in replies:
-                if reply.ok is not None:
-                    self.put(reply.ok.payload.to_bytes(), live=False)
+            for _key, payload in bus.query_raw(key, timeout_s=query_timeout_s):
+                self.put(payload, live=False)
         except Exception:
             log.exception("asking for %s failed; waiting for a live assignment", key)
 

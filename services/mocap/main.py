@@ -33,7 +33,7 @@ from services.mocap.sources import (
     ReplaySource,
     mock_rigid_bodies,
 )
-from shared.bus import JSON, Bus, add_zenoh_arguments, zenoh_options
+from shared.bus import Bus, add_zenoh_arguments, zenoh_options
 from shared.fleet import MocapSection, add_fleet_argument, load_fleet
 
 log = logging.getLogger("wingman.mocap")
@@ -98,18 +98,12 @@ def json_publishers(
     """Publish functions for the ingestor's ready-made JSON (BodyPose per body, MocapFrame).
 
     The ingestor writes the models' JSON itself (``services/mocap/frames.py``), so
-    these put bytes on zenoh publishers declared with the JSON encoding, as
-    ``Bus.publisher`` would. That encoding is the publishers' default, so a put
-    does not pass it again (measured about 0.4 µs less a put, and a frame makes
-    one per body and one more); the frame's publish function is its publisher's
-    own bound ``put``, and the pose's calls the body's.
+    these put bytes on the bus's raw publishers (declared with the JSON encoding,
+    which a put does not pass again); the frame's publish function is its
+    publisher's ``put`` (zenoh's own bound method), and the pose's calls the body's.
     """
-    session = bus.session
-    pose_puts = {
-        b: session.declare_publisher(bus.keys.body_pose(b), encoding=JSON, express=EXPRESS).put
-        for b in bodies
-    }
-    frame = session.declare_publisher(bus.keys.mocap_frame(), encoding=JSON, express=EXPRESS)
+    pose_puts = {b: bus.raw_publisher(bus.keys.body_pose(b), express=EXPRESS).put for b in bodies}
+    frame = bus.raw_publisher(bus.keys.mocap_frame(), express=EXPRESS)
 
     def publish_pose(body: str, payload: bytes) -> None:
         pose_puts[body](payload)

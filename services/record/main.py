@@ -203,19 +203,17 @@ def run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
 
-    def on_sample(sample: zenoh.Sample) -> None:
+    def on_put(key: str, payload: bytes) -> None:
         nonlocal dropped
-        if sample.kind != zenoh.SampleKind.PUT:
-            return
         try:
-            items.put_nowait((sample.payload.to_bytes(), str(sample.key_expr), time.time_ns()))
+            items.put_nowait((payload, key, time.time_ns()))
         except queue.Full:
             dropped += 1
 
     writer.start()
     try:
         with Bus(options) as bus:
-            subscriber = bus.session.declare_subscriber(expression, on_sample)
+            subscriber = bus.subscribe_raw(expression, on_put)
             bus.alive("record", name)
             log.info("recording %s to %s as record/%s", expression, output, name)
             since, written = time.monotonic(), 0

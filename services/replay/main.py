@@ -117,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
             ", looping" if args.loop else "",
         )
         stats = replay(
-            bus.session,
+            bus,
             args.files,
             keys=args.keys,
             speed=args.speed,
@@ -125,9 +125,7 @@ def run(args: argparse.Namespace) -> int:
             stop=stop,
             from_prefix=recorded_prefix if args.rewrite_prefix else None,
             to_prefix=options.prefix if args.rewrite_prefix else None,
-            congestion_control=(
-                zenoh.CongestionControl.DROP if args.drop else zenoh.CongestionControl.BLOCK
-            ),
+            block=not args.drop,
         )
     log.info(
         "replayed %d messages on %d keys in %d pass(es); latest message %.1f ms after its time",

@@ -40,8 +40,8 @@ def run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     with Bus(options) as bus:
-        bus.alive("router", str(bus.session.zid()))
-        log.info("router %s listening on %s", bus.session.zid(), ", ".join(options.listen))
+        bus.alive("router", bus.zid)
+        log.info("router %s listening on %s", bus.zid, ", ".join(options.listen))
         stop.wait()
     log.info("router stopped")
     return 0

@@ -24,14 +24,14 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import zenoh
-
+from shared.bus import Bus, RawPublisher
+from shared.keys import ANY_PREFIX, Keys
 from shared.recording.reader import RecordedMessage, read_messages, recorded_keys
 
 log = logging.getLogger(__name__)
 
 #: Key expressions of what mocap ingestion publishes, under any prefix.
-MOCAP_PATTERNS = ("**/mocap/frame", "**/bodies/*/pose")
+MOCAP_PATTERNS = (ANY_PREFIX.mocap_frame(), ANY_PREFIX.body_pose("*"))
 #: Messages the reader thread may be ahead of the publisher.
 READ_AHEAD = 10_000
 _END = object()
@@ -109,15 +109,13 @@ def _wait_until(deadline: float, stop: threading.Event, clock: Callable[[], floa
 
 
 def _rewrite(key: str, from_prefix: str | None, to_prefix: str | None) -> str:
-    if to_prefix is None or from_prefix is None or from_prefix == to_prefix:
+    if to_prefix is None or from_prefix is None:
         return key
-    if key.startswith(from_prefix + "/"):
-        return to_prefix + key[len(from_prefix) :]
-    return key
+    return Keys(from_prefix).moved(key, Keys(to_prefix))
 
 
 def replay(
-    session: zenoh.Session,
+    bus: Bus,
     paths: str | Path | Sequence[str | Path],
     *,
     keys: Sequence[str] | None = None,
@@ -126,13 +124,13 @@ def replay(
     stop: threading.Event | None = None,
     from_prefix: str | None = None,
     to_prefix: str | None = None,
-    congestion_control: zenoh.CongestionControl = zenoh.CongestionControl.BLOCK,
+    block: bool = True,
     clock: Callable[[], float] = time.monotonic,
 ) -> ReplayStats:
-    """Republish the recording at ``paths`` on ``session`` with its original timing.
+    """Republish the recording at ``paths`` on ``bus`` with its original timing.
 
     Args:
-        session: an open Zenoh session (``bus.session``).
+        bus: an open bus.
         paths: one file, a split recording's base name, or several of either,
             played one after the other as one timeline.
         keys: key expressions; only matching keys are played (all if None).
@@ -141,9 +139,9 @@ def replay(
         stop: set it to end the replay early (from a signal handler, say).
         from_prefix, to_prefix: republish keys under ``to_prefix`` instead of the
             recorded ``from_prefix``.
-        congestion_control: BLOCK (the default) waits for a full Zenoh queue
-            rather than dropping, so that a replay under load loses nothing; DROP
-            behaves like the original publishers (Zenoh's default).
+        block: True (the default) waits for a full Zenoh queue rather than
+            dropping, so that a replay under load loses nothing; False drops, as
+            the original publishers do (Zenoh's default).
         clock: monotonic seconds.
     Returns:
         What was published; ``passes`` is 0 if nothing matched.
@@ -154,18 +152,12 @@ def replay(
         paths = [paths]
     stop = stop or threading.Event()
     stats = ReplayStats()
-    publishers: dict[str, zenoh.Publisher] = {}
+    publishers: dict[str, RawPublisher] = {}
 
-    def publisher_for(key: str) -> zenoh.Publisher:
+    def publisher_for(key: str) -> RawPublisher:
         publisher = publishers.get(key)
         if publisher is None:
-            publisher = session.declare_publisher(
-                key,
-                encoding=zenoh.Encoding.APPLICATION_JSON,
-                express=True,
-                congestion_control=congestion_control,
-            )
-            publishers[key] = publisher
+            publisher = publishers[key] = bus.raw_publisher(key, express=True, block=block)
         return publisher
 
     pass_start: float | None = None
@@ -208,7 +200,7 @@ def replay(
 
 
 def replay_mocap(
-    session: zenoh.Session,
+    bus: Bus,
     paths: str | Path | Sequence[str | Path],
     *,
     speed: float = 1.0,
@@ -216,11 +208,11 @@ def replay_mocap(
     stop: threading.Event | None = None,
     from_prefix: str | None = None,
     to_prefix: str | None = None,
-    congestion_control: zenoh.CongestionControl = zenoh.CongestionControl.BLOCK,
+    block: bool = True,
 ) -> ReplayStats:
     """Replay only what mocap ingestion published (``mocap/frame``, ``bodies/*/pose``)."""
     return replay(
-        session,
+        bus,
         paths,
         keys=MOCAP_PATTERNS,
         speed=speed,
@@ -228,5 +220,5 @@ def replay_mocap(
         stop=stop,
         from_prefix=from_prefix,
         to_prefix=to_prefix,
-        congestion_control=congestion_control,
+        block=block,
     )

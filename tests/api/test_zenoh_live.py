@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-import zenoh
 
 from services.api.live import ZenohLive
 from shared.bus import Bus, ZenohOptions
@@ -72,19 +71,21 @@ def test_a_late_subscriber_gets_it_from_the_queryable(live_api: Harness, zenoh_r
 
 def test_a_delete_is_a_hover_and_a_zenoh_delete(live_api: Harness, bus: Bus) -> None:
     live_api.client.put("/api/v1/formations/d3", json=SQUARE)
-    kinds: list[tuple[str, zenoh.SampleKind]] = []
+    kinds: list[tuple[str, str]] = []
     commands: list[FlightCommand] = []
-    bus.session.declare_subscriber(
-        bus.keys.formation("d3"), lambda s: kinds.append((str(s.key_expr), s.kind))
+    bus.subscribe_raw(
+        bus.keys.formation("d3"),
+        lambda key, _data: kinds.append((key, "put")),
+        lambda key: kinds.append((key, "delete")),
     )
     bus.subscribe(bus.keys.command("d3"), FlightCommand, commands.append)
     wait_for(lambda: bus.query(bus.keys.formation("d3"), FormationAssignment), what="the queryable")
     assert live_api.client.delete("/api/v1/formations/d3").status_code == 200
     hovers = lambda: [c for c in commands if c.source == "api"]  # noqa: E731
-    deletes = lambda: [k for k in kinds if isinstance(k, tuple)]  # noqa: E731
+    deletes = lambda: [k for k in kinds if k[1] == "delete"]  # noqa: E731
     wait_for(lambda: hovers() and deletes(), what="the hover and the delete")
     assert [(c.mode, c.source) for c in hovers()] == [("hover", "api")]
-    assert deletes() == [("wingman/formations/d3", zenoh.SampleKind.DELETE)]
+    assert deletes() == [("wingman/formations/d3", "delete")]
     assert bus.query(bus.keys.formation("d3"), FormationAssignment, timeout_s=0.5) == []
 
 

@@ -209,7 +209,7 @@ def test_link_loss_restarts_the_sequence_and_junk_is_survived(
     for junk in (b"", b"\x88\x77\x66\x55" + b"\x00" * 30, b"junk" * 100):
         fake.send_navdata(junk)
     for bad in (b"not json", b'{"v":1}', b'{"drone":"d1","seq":-1}'):
-        bus.session.put(bus.keys.command("d1"), bad)
+        bus.put(bus.keys.command("d1"), bad)
     n = len(telemetry)
     wait_for(lambda: len(telemetry) > n + 3, what="telemetry after junk")
     # Silence: link lost after 500 ms, start packets again, AT numbering from 1.

@@ -56,10 +56,10 @@ def test_malformed_payloads_are_counted_and_dropped(bus: Bus, zenoh_router: str)
         for bad in (
             b"not json",
             b'{"v":1}',
-            good.model_dump_json().replace('"seq":1', '"seq":-1'),
-            good.model_dump_json().replace("[0.0,0.0,0.0,0.0]", "[NaN,0,0,0]"),
+            good.model_dump_json().replace('"seq":1', '"seq":-1').encode(),
+            good.model_dump_json().replace("[0.0,0.0,0.0,0.0]", "[NaN,0,0,0]").encode(),
         ):
-            other.session.put(key, bad)
+            other.put(key, bad)
         other.put(key, good)
         wait_for(lambda: got, what="the good command")
     assert got == [good]
@@ -72,9 +72,9 @@ def test_only_filters_keys_before_decoding(bus: Bus, zenoh_router: str) -> None:
     bus.subscribe(bus.keys.command("*"), FlightCommand, got.append, only=lambda k: k == wanted)
     good = FlightCommand(drone="d5", seq=1, stamp_ns=1, mode="hover", source="test")
     with Bus(ZenohOptions(connect=(zenoh_router,))) as other:
-        other.session.put(bus.keys.command("d4"), b"not json")  # refused: not even decoded
+        other.put(bus.keys.command("d4"), b"not json")  # refused: not even decoded
         other.put(bus.keys.command("d4"), good.model_copy(update={"drone": "d4"}))
-        other.session.put(wanted, b"not json")  # accepted, so decoded and dropped
+        other.put(wanted, b"not json")  # accepted, so decoded and dropped
         other.put(wanted, good)
         wait_for(lambda: got, what="the wanted key's command")
     assert got == [good]
@@ -128,6 +128,108 @@ def test_prefixes_keep_two_fleets_apart(zenoh_router: str) -> None:
         wait_for(lambda: got, what="own fleet's command")
     assert [c.seq for c in got] == [1]
     assert Keys("lab-a").command("d1") == "lab-a/drones/d1/cmd"
+
+
+def test_a_delete_reaches_raw_subscribers_as_a_delete(bus: Bus, zenoh_router: str) -> None:
+    events: list[tuple[str, str, bytes]] = []
+    key = bus.keys.formation("d6")
+    bus.subscribe_raw(
+        key,
+        lambda k, payload: events.append(("put", k, payload)),
+        lambda k: events.append(("delete", k, b"")),
+    )
+    only_puts: list[bytes] = []
+    bus.subscribe_raw(key, lambda _k, payload: only_puts.append(payload))  # deletes ignored
+    with Bus(ZenohOptions(connect=(zenoh_router,))) as other:
+        other.put(key, b'{"ready":"made"}')
+        other.delete(key)
+        wait_for(lambda: len(events) == 2, what="the put and the delete")
+    assert events == [("put", key, b'{"ready":"made"}'), ("delete", key, b"")]
+    assert only_puts == [b'{"ready":"made"}']
+
+
+def test_raw_publishers_put_bytes_as_they_are(bus: Bus, zenoh_router: str) -> None:
+    got: list[tuple[str, bytes]] = []
+    bus.subscribe_raw(bus.keys.body_pose("*"), lambda k, payload: got.append((k, payload)))
+    count = 500
+    with Bus(ZenohOptions(connect=(zenoh_router,))) as other:
+        batched = other.raw_publisher(other.keys.body_pose("d1"), express=False)
+        wait_for(lambda: batched.put(b"probe") or got, what="the subscription to reach the router")
+        # A burst this size can overflow Zenoh's queues, which drop unless told to block.
+        burst = other.raw_publisher(other.keys.body_pose("d2"), block=True)
+        for i in range(count):
+            burst.put(b'{"i":%d}' % i)
+        on_d2 = lambda: [p for k, p in got if k == bus.keys.body_pose("d2")]  # noqa: E731
+        wait_for(lambda: len(on_d2()) == count, what="every put of the blocking publisher")
+        burst.undeclare()
+    assert on_d2() == [b'{"i":%d}' % i for i in range(count)]
+    assert {p for k, p in got if k == bus.keys.body_pose("d1")} == {b"probe"}
+
+
+def test_a_failing_raw_callback_does_not_stop_the_subscriber(bus: Bus, zenoh_router: str) -> None:
+    seen = threading.Semaphore(0)
+
+    def on_put(_key: str, _payload: bytes) -> None:
+        seen.release()
+        raise RuntimeError("boom")
+
+    bus.subscribe_raw(bus.keys.command("d7"), on_put)
+    with Bus(ZenohOptions(connect=(zenoh_router,))) as other:
+        other.put(other.keys.command("d7"), b"1")
+        other.put(other.keys.command("d7"), b"2")
+        assert seen.acquire(timeout=5) and seen.acquire(timeout=5)
+
+
+def test_raw_and_typed_queries(bus: Bus, zenoh_router: str) -> None:
+    spec = FormationSpec(master="pointer", shape="square")
+    stored = FormationAssignment(
+        drone="d1", revision=4, spec=spec, assigned_at_ns=1, assigned_by="t"
+    )
+    bus.serve(bus.keys.formation("**"), lambda _sel: [(bus.keys.formation("d1"), stored)])
+    with Bus(ZenohOptions(connect=(zenoh_router,))) as late:
+        raw = wait_for(lambda: late.query_raw(late.keys.formation("d1")), what="a raw reply")
+        # A reply that does not validate as the model asked for is dropped and counted.
+        assert late.query(late.keys.formation("d1"), FlightCommand) == []
+        assert late.dropped.counts == {late.keys.formation("d1"): 1}
+        assert late.query_raw(late.keys.formation("d9"), timeout_s=0.5) == []
+    assert raw == [(bus.keys.formation("d1"), stored.model_dump_json().encode())]
+
+
+def test_watch_alive_sees_tokens_come_and_go(bus: Bus, zenoh_router: str) -> None:
+    bus.alive("test", "early")
+    changes: list[tuple[str, bool]] = []
+    with Bus(ZenohOptions(connect=(zenoh_router,))) as watcher:
+        watcher.watch_alive(lambda key, alive: changes.append((key, alive)))
+        early = bus.keys.alive("test", "early")
+        wait_for(lambda: (early, True) in changes, what="the token alive before the watch")
+        with Bus(ZenohOptions(connect=(zenoh_router,))) as other:
+            other.alive("test", "later")
+            later = other.keys.alive("test", "later")
+            wait_for(lambda: (later, True) in changes, what="a new token")
+        wait_for(lambda: (later, False) in changes, what="its session closing")
+        only_test: list[tuple[str, bool]] = []
+        watcher.watch_alive(lambda k, a: only_test.append((k, a)), watcher.keys.alive("test", "*"))
+        wait_for(lambda: only_test, what="the role's tokens")
+    assert changes.index((later, True)) < changes.index((later, False))
+    assert only_test == [(early, True)]
+
+
+def test_each_session_has_its_own_zid(bus: Bus, zenoh_router: str) -> None:
+    with Bus(ZenohOptions(connect=(zenoh_router,))) as other:
+        other.alive("test", other.zid)
+        alive = wait_for(lambda: bus.alive_now(bus.keys.alive("test", "*")), what="the token")
+        assert alive == [bus.keys.alive("test", other.zid)]
+        assert other.zid != bus.zid and other.zid == other.zid
+    int(bus.zid, 16)  # hexadecimal
+
+
+def test_a_closed_bus_refuses_to_be_used(zenoh_router: str) -> None:
+    bus = Bus(ZenohOptions(connect=(zenoh_router,)))
+    with pytest.raises(RuntimeError, match="not open"):
+        bus.delete(bus.keys.formation("d1"))
+    bus.open().close()
+    with pytest.raises(RuntimeError, match="not open"):
+        bus.raw_publisher(bus.keys.mocap_frame())
 
 
 def test_wingman_help_lists_the_roles() -> None:

@@ -319,9 +319,9 @@ def test_malformed_input_is_dropped(
         world.assign("d1", SPEC)
         wait_for(lambda: any(c.mode == "move" for c in world.commands("d1")), what="a move")
         for payload in (b"junk", b'{"v":1}', b'{"body":"d1","position":[NaN,0,0]}'):
-            bus.session.put(bus.keys.mocap_frame(), payload)
-            bus.session.put(bus.keys.formation("d1"), payload)
-            bus.session.put(bus.keys.telemetry("d1"), payload)
+            bus.put(bus.keys.mocap_frame(), payload)
+            bus.put(bus.keys.formation("d1"), payload)
+            bus.put(bus.keys.telemetry("d1"), payload)
         since = time.monotonic_ns()
         wait_for(lambda: len(world.commands("d1", since)) >= 10, what="still commanding")
         assert world.last_status("d1").revision == 1  # type: ignore[union-attr]

@@ -57,12 +57,10 @@ def test_two_routers_join_two_hosts(tmp_path: Path) -> None:
                 Bus(ZenohOptions(connect=(f"tcp/127.0.0.1:{a}",))) as on_a,
                 Bus(ZenohOptions(connect=(f"tcp/127.0.0.1:{b}",))) as on_b,
             ):
-                on_b.session.declare_subscriber(
-                    on_b.keys.body_pose("d1"), lambda s: got.append(s.payload.to_bytes())
-                )
+                on_b.subscribe_raw(on_b.keys.body_pose("d1"), lambda _key, data: got.append(data))
 
                 def delivered() -> bool:
-                    on_a.session.put(on_a.keys.body_pose("d1"), b"{}")
+                    on_a.put(on_a.keys.body_pose("d1"), b"{}")
                     return bool(got)
 
                 wait_for(delivered, timeout=20, interval=0.1, what="a put on A seen on B")
@@ -101,22 +99,20 @@ def test_secure_profile_lets_only_commanders_put_commands(tmp_path: Path) -> Non
             Bus(secure_options("controller", port, tmp_path)) as controller,
             Bus(secure_options("viewer", port, tmp_path)) as viewer,
         ):
-            watcher.session.declare_subscriber(
-                "wingman/**", lambda s: got.append((str(s.key_expr), s.payload.to_bytes()))
-            )
+            watcher.subscribe_raw("wingman/**", lambda key, data: got.append((key, data)))
 
             def seen(payload: bytes) -> bool:
                 return any(p == payload for _, p in got)
 
             def controller_cmd() -> bool:
-                controller.session.put("wingman/drones/d1/cmd", b"ctl")
+                controller.put("wingman/drones/d1/cmd", b"ctl")
                 return seen(b"ctl")
 
             wait_for(controller_cmd, timeout=20, interval=0.1, what="controller's command")
-            viewer.session.put("wingman/drones/d1/cmd", b"viewer-cmd")
+            viewer.put("wingman/drones/d1/cmd", b"viewer-cmd")
 
             def viewer_pose() -> bool:
-                viewer.session.put("wingman/bodies/d1/pose", b"viewer-pose")
+                viewer.put("wingman/bodies/d1/pose", b"viewer-pose")
                 return seen(b"viewer-pose")
 
             wait_for(viewer_pose, timeout=20, interval=0.1, what="viewer's pose")

@@ -232,17 +232,20 @@ def test_json_publishers_put_json_frame_and_poses(bus: Bus) -> None:
     def on_sample(sample: zenoh.Sample) -> None:
         got.append((str(sample.key_expr), str(sample.encoding), sample.payload.to_bytes()))
 
-    subscribers = [
-        bus.session.declare_subscriber(bus.keys.mocap_frame(), on_sample),
-        bus.session.declare_subscriber(bus.keys.body_pose("*"), on_sample),
-    ]
-    publish_pose, publish_frame = json_publishers(bus, ["d1", "d2"])
-    publish_frame(b'{"frame":1}')
-    publish_pose("d2", b'{"pose":2}')
-    wait_for(lambda: len(got) == 2, timeout=10, what="the frame and the pose")
-    assert sorted(got) == [
+    # An outside client's raw session, as the Bus's subscribers do not show the encoding;
+    # put until its subscriptions have reached the router.
+    with zenoh.open(bus.options.to_config()) as outside:
+        outside.declare_subscriber(bus.keys.mocap_frame(), on_sample)
+        outside.declare_subscriber(bus.keys.body_pose("*"), on_sample)
+        publish_pose, publish_frame = json_publishers(bus, ["d1", "d2"])
+
+        def both_seen() -> bool:
+            publish_frame(b'{"frame":1}')
+            publish_pose("d2", b'{"pose":2}')
+            return len({key for key, _, _ in got}) == 2
+
+        wait_for(both_seen, timeout=10, what="the frame and the pose")
+    assert set(got) == {
         (bus.keys.body_pose("d2"), "application/json", b'{"pose":2}'),
         (bus.keys.mocap_frame(), "application/json", b'{"frame":1}'),
-    ]
-    for subscriber in subscribers:
-        subscriber.undeclare()
+    }

@@ -10,7 +10,6 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
-import zenoh
 from mcap.reader import make_reader
 
 from shared.bus import Bus
@@ -67,8 +66,8 @@ def test_record_then_read_back(bus: Bus, zenoh_router: str, tmp_path: Path, samp
         wait_ready(bus, proc, log)
         for key, message in sent:
             bus.put(key, message)
-        bus.session.put(OTHER_KEY, b'{"rate_hz": 120.0}')
-        bus.session.put(OTHER_KEY, b"not json: skipped")
+        bus.put(OTHER_KEY, b'{"rate_hz": 120.0}')
+        bus.put(OTHER_KEY, b"not json: skipped")
         # The flush timer makes them readable within a second, while it still records.
         wait_for(lambda: len(recorded_so_far(out)) == len(sent) + 1, what="every message on disk")
         stop(proc, log)
@@ -124,14 +123,12 @@ def test_kill_9_keeps_everything_but_the_last_second(
     def publish() -> None:
         # Blocking, not dropping, when Zenoh's queues are full (a loaded test box): a
         # message missing from the file is then the recorder's loss, not the network's.
-        pub = bus.session.declare_publisher(
-            bus.keys.command("d1"), congestion_control=zenoh.CongestionControl.BLOCK
-        )
+        pub = bus.raw_publisher(bus.keys.command("d1"), express=False, block=True)
         seq = 0
         while not done.wait(0.005):  # ~200 Hz
             now = time.time_ns()
             cmd = FlightCommand(drone="d1", seq=seq, stamp_ns=now, mode="hover", source="t")
-            pub.put(cmd.model_dump_json())
+            pub.put(cmd.model_dump_json().encode())
             sent.append((seq, now))
             seq += 1
 
@@ -174,12 +171,10 @@ def test_split_size_records_numbered_parts(bus: Bus, zenoh_router: str, tmp_path
     with running(recorder(out, zenoh_router, "--split-size", "0.02"), log=log) as proc:
         wait_ready(bus, proc, log)
         # A burst this size overflows Zenoh's queues, which drop by default: block instead.
-        pub = bus.session.declare_publisher(
-            bus.keys.command("d1"), congestion_control=zenoh.CongestionControl.BLOCK
-        )
+        pub = bus.raw_publisher(bus.keys.command("d1"), express=False, block=True)
         for seq in range(count):
             cmd = FlightCommand(drone="d1", seq=seq, stamp_ns=seq, mode="hover", source="t")
-            pub.put(cmd.model_dump_json())
+            pub.put(cmd.model_dump_json().encode())
         wait_for(lambda: len(recorded_so_far(out)) == count, what="every message on disk")
         stop(proc, log)
     parts = recording_parts(out)

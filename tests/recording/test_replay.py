@@ -94,13 +94,10 @@ def test_replay_keeps_the_recorded_timing(
     arrivals: list[tuple[int, bytes]] = []
     poses: list[bytes] = []
     # Time first, decode later: the arrival time is all the callback measures.
-    bus.session.declare_subscriber(
-        bus.keys.command("*"),
-        lambda s: arrivals.append((time.monotonic_ns(), s.payload.to_bytes())),
+    bus.subscribe_raw(
+        bus.keys.command("*"), lambda _key, data: arrivals.append((time.monotonic_ns(), data))
     )
-    bus.session.declare_subscriber(
-        bus.keys.body_pose("*"), lambda s: poses.append(s.payload.to_bytes())
-    )
+    bus.subscribe_raw(bus.keys.body_pose("*"), lambda _key, data: poses.append(data))
     attempts = []
     for _ in range(5):
         arrivals.clear()
@@ -122,9 +119,7 @@ def test_replay_without_keys_plays_every_key_byte_for_byte(
     bus: Bus, zenoh_router: str, recording: Path
 ) -> None:
     got: list[tuple[str, bytes]] = []
-    bus.session.declare_subscriber(
-        "wingman/**", lambda s: got.append((str(s.key_expr), s.payload.to_bytes()))
-    )
+    bus.subscribe_raw("wingman/**", lambda key, data: got.append((key, data)))
     result = run_replay(zenoh_router, str(recording), "--speed", "10")
     assert result.returncode == 0, result.stderr
     wait_for(lambda: len(got) == 2 * len(OFFSETS_MS), what="every message")
@@ -160,7 +155,7 @@ def test_replay_mocap_plays_only_mocap_keys(zenoh_router: str, recording: Path) 
     with Bus(options) as listener, Bus(options) as player:
         listener.subscribe(listener.keys.body_pose("*"), BodyPose, poses.append)
         listener.subscribe(listener.keys.command("*"), FlightCommand, commands.append)
-        stats = replay_mocap(player.session, recording, speed=10.0)
+        stats = replay_mocap(player, recording, speed=10.0)
         wait_for(lambda: len(poses) == len(OFFSETS_MS), what="every pose")
     assert stats.total() == len(OFFSETS_MS) and stats.passes == 1
     assert [p.frame_seq for p in poses] == list(range(len(OFFSETS_MS)))
@@ -171,10 +166,10 @@ def test_replay_can_move_a_recording_to_another_prefix(zenoh_router: str, record
     got: list[str] = []
     options = ZenohOptions(connect=(zenoh_router,))
     with Bus(options) as listener, Bus(options) as player:
-        listener.session.declare_subscriber("**", lambda s: got.append(str(s.key_expr)))
+        listener.subscribe_raw("**", lambda key, _data: got.append(key))
         stop = threading.Event()
         replay(
-            player.session,
+            player,
             recording,
             keys=["**/cmd"],
             speed=20.0,
@@ -197,8 +192,8 @@ def test_replay_never_republishes_the_derived_foxglove_channels(
     got: list[str] = []
     options = ZenohOptions(connect=(zenoh_router,))
     with Bus(options) as listener, Bus(options) as player:
-        listener.session.declare_subscriber("**", lambda s: got.append(str(s.key_expr)))
-        stats = replay(player.session, recording, speed=20.0)
+        listener.subscribe_raw("**", lambda key, _data: got.append(key))
+        stats = replay(player, recording, speed=20.0)
         wait_for(lambda: len(got) == 2 * len(OFFSETS_MS), what="every message")
         time.sleep(0.2)  # nothing more comes
     assert set(stats.published) == set(got) == {"wingman/drones/d1/cmd", "wingman/bodies/d1/pose"}
@@ -215,7 +210,7 @@ def test_stop_ends_a_replay_early(zenoh_router: str, tmp_path: Path) -> None:
         timer = threading.Timer(0.2, stop.set)
         timer.start()
         started = time.monotonic()
-        stats = replay(player.session, path, stop=stop)
+        stats = replay(player, path, stop=stop)
         timer.join()
     assert time.monotonic() - started < 5
     assert stats.total() == 1

@@ -128,7 +128,7 @@ class FakeWorld:
     def clear(self, drone: str) -> None:
         """Delete ``drone``'s assignment key."""
         self._assigned.pop(drone, None)
-        self.bus.session.delete(self.bus.keys.formation(drone))
+        self.bus.delete(self.bus.keys.formation(drone))
 
     def pose(self, name: str, seq: int, stamp_ns: int) -> BodyPose:
         b = self.bodies[name]

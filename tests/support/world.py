@@ -472,7 +472,7 @@ class World:
         assert self.bus is not None
         with self._lock:
             self._assigned.pop(drone, None)
-        self.bus.session.delete(self.bus.keys.formation(drone))
+        self.bus.delete(self.bus.keys.formation(drone))
 
     def occlude(self, body: str, duration_s: float, mode: str = "untracked") -> int:
         """Lose ``body`` from the mocap now for ``duration_s``; returns when it was asked (ns)."""
