@@ -7,5 +7,6 @@ expansion), ``project`` (options to a plan). Running it: ``process`` and ``senti
 ``supervisor`` (lifecycle), ``output`` (log lines), ``hooks`` (land the fleet),
 ``state`` (what ``ps``, ``down`` and ``logs`` read). Commands: ``main``
 (``up``), ``cmd_ps``, ``cmd_down``, ``cmd_logs``, ``cmd_compose`` (with
-``docker``), ``cmd_health``; ``standalone`` runs any of them without the CLI.
+``docker``), ``cmd_health``: ``wingman``'s role table (``services/cli.py``)
+names them directly.
 """

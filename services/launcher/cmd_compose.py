@@ -64,9 +64,3 @@ def run(args: argparse.Namespace) -> int:
         out.write_text(text, encoding="utf-8")
         print(f"wrote {out}", file=sys.stderr)
     return 0
-
-
-if __name__ == "__main__":
-    from services.launcher.standalone import main as _standalone
-
-    sys.exit(_standalone("wingman compose", configure, run))

@@ -64,9 +64,3 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(f"project {rundir.project}: not running")
     return 0
-
-
-if __name__ == "__main__":
-    from services.launcher.standalone import main as _standalone
-
-    sys.exit(_standalone("wingman down", configure, run))

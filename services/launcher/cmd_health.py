@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
 from services.launcher.health import DEFAULT_CONNECT, LivelinessClient, http_ok
 
@@ -42,9 +41,3 @@ def run(args: argparse.Namespace) -> int:
     target = args.http or args.liveliness
     print(f"{target}: {'healthy' if healthy else 'unhealthy'}")
     return 0 if healthy else 1
-
-
-if __name__ == "__main__":
-    from services.launcher.standalone import main as _standalone
-
-    sys.exit(_standalone("wingman health", configure, run))

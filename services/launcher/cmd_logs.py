@@ -106,9 +106,3 @@ def run(args: argparse.Namespace) -> int:
     except BrokenPipeError:
         return 0
     return 0
-
-
-if __name__ == "__main__":
-    from services.launcher.standalone import main as _standalone
-
-    sys.exit(_standalone("wingman logs", configure, run))

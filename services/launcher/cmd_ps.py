@@ -78,9 +78,3 @@ def run(args: argparse.Namespace) -> int:
         print(f"project {rundir.project}: not running (last run shown)")
     print(table(state, running=running))
     return 0
-
-
-if __name__ == "__main__":
-    from services.launcher.standalone import main as _standalone
-
-    sys.exit(_standalone("wingman ps", configure, run))

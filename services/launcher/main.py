@@ -216,9 +216,3 @@ def _on_signal(supervisor: Supervisor, sig: signal.Signals) -> None:
     if not supervisor.stop.is_set():
         log.info("%s: stopping the graph", sig.name)
     supervisor.request_stop()
-
-
-if __name__ == "__main__":
-    from services.launcher.standalone import main as _standalone
-
-    sys.exit(_standalone("wingman up", configure, run))

@@ -22,8 +22,8 @@ from tests.launcher.helpers import all_gone, events, prog, read_pid, svc
 from tests.support.procs import free_port, wait_for
 
 ROOT = Path(__file__).resolve().parents[2]
-UP = [sys.executable, "-m", "services.launcher.main"]
-LOGS = [sys.executable, "-m", "services.launcher.cmd_logs"]
+UP = [sys.executable, "-m", "services", "up"]
+LOGS = [sys.executable, "-m", "services", "logs"]
 
 
 def env() -> dict[str, str]:
@@ -42,7 +42,7 @@ def compose(work: Path, text: str) -> Path:
 
 @contextlib.contextmanager
 def up(work: Path, *args: str) -> Iterator[subprocess.Popen[str]]:
-    """``python -m services.launcher.main`` on ``work``'s compose file; killed at the end."""
+    """``python -m services up`` on ``work``'s compose file; killed at the end."""
     cmd = [*UP, "--state-dir", str(work / "state")]
     proc = subprocess.Popen(
         [*cmd, *args],

@@ -1,1 +1,0 @@
-"""``wingman compose``: see :mod:`services.launcher.cmd_compose`."""

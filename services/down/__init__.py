@@ -1,1 +1,0 @@
-"""``wingman down``: see :mod:`services.launcher.cmd_down`."""

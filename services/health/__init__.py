@@ -1,1 +1,0 @@
-"""``wingman health``: see :mod:`services.launcher.cmd_health`."""

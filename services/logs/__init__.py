@@ -1,1 +1,0 @@
-"""``wingman logs``: see :mod:`services.launcher.cmd_logs`."""

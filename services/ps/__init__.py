@@ -1,1 +1,0 @@
-"""``wingman ps``: see :mod:`services.launcher.cmd_ps`."""
