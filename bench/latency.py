@@ -3,7 +3,7 @@
     python -m bench.latency [--seconds 40] [--rate 120] [--baseline 2000] [--write]
 
 Real processes on one machine, one Zenoh router: the simulator's NatNet server
-(``python -m services.sim.natnet``, the pointer circling so that every command
+(``wingman natnet``, the pointer circling so that every command
 differs from the one before), ``wingman mocap`` (libmotioncapture),
 ``wingman controller --drone d1`` (default law, the pointer its master) and
 ``wingman gateway --drone d1``. The drone is this process: a UDP socket on
@@ -299,7 +299,7 @@ def reaction(seconds: float, rate_hz: float, tmp: Path, probe: Path | None = Non
             wait(lambda: port_open(port), 20, "the router")
             start(
                 "natnet",
-                sys.executable, "-m", "services.sim.natnet", *config,
+                *wingman_command("natnet", *config),
                 "--data-port", str(data_port), "--pointer", "circle:radius=0.5,speed=0.25",
             )  # fmt: skip
             start("mocap", *wingman_command("mocap", *config))

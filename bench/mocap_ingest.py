@@ -299,7 +299,8 @@ def one(scenario: str, args: argparse.Namespace, bus: Bus, tmp: Path, py: str) -
     server = [
         py,
         "-m",
-        "services.sim.natnet",
+        "services",
+        "natnet",
         "--config",
         str(fleet),
         "--data-port",

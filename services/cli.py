@@ -24,6 +24,10 @@ ROLES: dict[str, tuple[str, str]] = {
     "router": ("services.router.main", "run a Zenoh router (a Python session in router mode)"),
     "gateway": ("services.gateway.main", "fly one AR.Drone: flight commands in, telemetry out"),
     "sim": ("services.sim.main", "simulated AR.Drones over real UDP, and their arena"),
+    "natnet": (
+        "services.natnet.main",
+        "serve a fleet's bodies (no drones; a scripted pointer) as an OptiTrack NatNet server",
+    ),
     "demo": ("services.demo.main", "the simulated fleet, end to end, flying a chain"),
     "experiment": (
         "services.experiment.main",

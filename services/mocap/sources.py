@@ -21,7 +21,6 @@ from __future__ import annotations
 import logging
 import math
 import socket
-import struct
 import threading
 import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -31,6 +30,7 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from shared.models.pose import BodyPose
+from shared.natnet import NAT_CONNECT, NAT_SERVERINFO, message_id, packet
 from shared.recording.reader import read_messages
 from shared.trajectory import PoseSample, read_trajectory
 
@@ -38,8 +38,6 @@ log = logging.getLogger("wingman.mocap")
 
 #: The backends libmotioncapture's wheel is built with that we offer.
 LIBMOTIONCAPTURE_SOURCES = ("optitrack", "vicon", "qualisys", "vrpn", "mock")
-NAT_CONNECT = 0
-NAT_SERVERINFO = 1
 #: The poses in a recording, under whatever prefix it was made with.
 POSE_PATTERN = "**/bodies/*/pose"
 
@@ -60,11 +58,11 @@ def natnet_ping(host: str, port: int, timeout_s: float = 0.5) -> bool:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.settimeout(timeout_s)
         try:
-            s.sendto(struct.pack("<HH", NAT_CONNECT, 0), (host, port))
+            s.sendto(packet(NAT_CONNECT, b""), (host, port))
             deadline = time.monotonic() + timeout_s
             while time.monotonic() < deadline:
                 data, _ = s.recvfrom(65535)
-                if len(data) >= 4 and struct.unpack_from("<H", data)[0] == NAT_SERVERINFO:
+                if message_id(data) == NAT_SERVERINFO:
                     return True
         except OSError:
             return False

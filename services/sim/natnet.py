@@ -1,9 +1,10 @@
-"""The simulator's arena served as an OptiTrack Motive NatNet server.
+"""The simulator's arena served as an OptiTrack Motive NatNet server: sockets and threads.
 
 `wingman mocap --source optitrack` reads this exactly as it reads a lab's Motive:
 through libmotioncapture's optitrack backend, over UDP. See ``docs/mocap.md``.
 
-What is served (what libmotioncapture 1.1's optitrack backend needs):
+What is served (what libmotioncapture 1.1's optitrack backend needs; the
+packets are :mod:`shared.natnet`'s):
 
 * A command port (default 1510) that answers ``NAT_CONNECT`` with
   ``NAT_SERVERINFO`` (NatNet version, clock frequency, data port, unicast or
@@ -26,16 +27,15 @@ The world is z up; Motive streams y up by default, so poses are turned into the
 ``up_axis`` frame here (and `wingman mocap` turns them back):
 world (x, y, z) -> Motive (x, z, -y).
 
-Run alone, it serves a fleet file's bodies at their start poses with a scripted
-pointer: ``python -m services.sim.natnet --config FLEET --pointer fig4``.
+``wingman sim`` serves its simulated arena with it; ``wingman natnet``
+(``services/natnet/main.py``) serves a fleet file's bodies at their start poses
+with a scripted pointer, and no drones.
 """
 
 from __future__ import annotations
 
-import argparse
 import logging
 import re
-import signal
 import socket
 import struct
 import threading
@@ -48,33 +48,29 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
+from shared.natnet import (
+    DEFAULT_GROUP,
+    NAT_CONNECT,
+    NAT_DISCONNECT,
+    NAT_ECHOREQUEST,
+    NAT_ECHORESPONSE,
+    NAT_KEEPALIVE,
+    NAT_REQUEST,
+    NAT_REQUEST_FRAMEOFDATA,
+    NAT_REQUEST_MODELDEF,
+    NAT_RESPONSE,
+    NAT_UNRECOGNIZED_REQUEST,
+    SUPPORTED_VERSIONS,
+    StreamedBody,
+    frame_packet,
+    message_id,
+    model_def_packet,
+    packet,
+    rigid_body_name,
+    server_info_packet,
+)
+
 log = logging.getLogger("wingman.sim.natnet")
-
-# NatNet message ids.
-NAT_CONNECT = 0
-NAT_SERVERINFO = 1
-NAT_REQUEST = 2
-NAT_RESPONSE = 3
-NAT_REQUEST_MODELDEF = 4
-NAT_MODELDEF = 5
-NAT_REQUEST_FRAMEOFDATA = 6
-NAT_FRAMEOFDATA = 7
-NAT_MESSAGESTRING = 8
-NAT_DISCONNECT = 9
-NAT_KEEPALIVE = 10
-NAT_ECHOREQUEST = 12
-NAT_ECHORESPONSE = 13
-NAT_UNRECOGNIZED_REQUEST = 100
-
-DATASET_RIGIDBODY = 1
-RB_TRACKING_VALID = 0x01
-MAX_NAME = 256
-#: Ticks per second of the high-resolution timestamps: nanoseconds.
-CLOCK_HZ = 1_000_000_000
-SUPPORTED_VERSIONS: tuple[tuple[int, int], ...] = ((3, 0), (3, 1), (4, 0), (4, 1))
-DEFAULT_GROUP = "239.255.42.99"
-APP_NAME = b"Wingman sim (NatNet)"
-APP_VERSION = (3, 1, 0, 0)
 
 UpAxis = Literal["y", "z"]
 Transport = Literal["unicast", "multicast"]
@@ -147,114 +143,6 @@ def parse_occlusion(text: str) -> Occlusion:
     )
 
 
-# ---------------------------------------------------------------- packets
-
-
-def _packet(message_id: int, payload: bytes) -> bytes:
-    if len(payload) > 0xFFFF:
-        raise ValueError(f"NatNet payload of {len(payload)} bytes does not fit one packet")
-    return struct.pack("<HH", message_id, len(payload)) + payload
-
-
-def _name(text: str) -> bytes:
-    raw = text.encode("utf-8")
-    if len(raw) >= MAX_NAME or b"\0" in raw:
-        raise ValueError(f"rigid-body name {text!r} is too long or has a NUL")
-    return raw + b"\0"
-
-
-def _sized(version: tuple[int, int], body: bytes) -> bytes:
-    """NatNet 4.1 and later put a byte count before each section and description."""
-    return struct.pack("<i", len(body)) + body if version >= (4, 1) else body
-
-
-def _section(version: tuple[int, int], count: int, body: bytes = b"") -> bytes:
-    return struct.pack("<i", count) + _sized(version, body)
-
-
-def server_info_packet(
-    version: tuple[int, int],
-    data_port: int,
-    multicast: bool,
-    group: str = DEFAULT_GROUP,
-    clock_hz: int = CLOCK_HZ,
-) -> bytes:
-    """``NAT_SERVERINFO``: sender name and versions, clock, data port, transport."""
-    payload = (
-        APP_NAME.ljust(MAX_NAME, b"\0")
-        + bytes(APP_VERSION)
-        + bytes((version[0], version[1], 0, 0))
-        + struct.pack("<QH?", clock_hz, data_port, multicast)
-        + socket.inet_aton(group)
-    )
-    return _packet(NAT_SERVERINFO, payload)
-
-
-def model_def_packet(version: tuple[int, int], bodies: Sequence[tuple[int, str]]) -> bytes:
-    """``NAT_MODELDEF``: one rigid-body description per (id, name), no markers."""
-    datasets = b""
-    for ident, name in bodies:
-        desc = _name(name) + struct.pack("<ii3f", ident, -1, 0.0, 0.0, 0.0)
-        if version >= (3, 0):
-            desc += struct.pack("<i", 0)  # markers: none (positions, labels, names follow each)
-        datasets += struct.pack("<i", DATASET_RIGIDBODY) + _sized(version, desc)
-    return _packet(NAT_MODELDEF, struct.pack("<i", len(bodies)) + datasets)
-
-
-@dataclass(frozen=True)
-class StreamedBody:
-    """One rigid body in one frame, already in the streamed (vendor) frame."""
-
-    ident: int
-    position: tuple[float, float, float]
-    quaternion: tuple[float, float, float, float]
-    tracked: bool = True
-    mean_error_m: float = 0.0
-
-
-_RIGID_BODY = struct.Struct("<i3f4ffh")
-
-
-def frame_packet(
-    version: tuple[int, int],
-    frame_number: int,
-    bodies: Sequence[StreamedBody],
-    timestamp_s: float,
-    exposure_ticks: int,
-    received_ticks: int,
-    transmit_ticks: int,
-) -> bytes:
-    """``NAT_FRAMEOFDATA`` for rigid bodies only, in the layout of ``version``."""
-    rbs = b"".join(
-        _RIGID_BODY.pack(
-            b.ident,
-            *b.position,
-            *b.quaternion,
-            b.mean_error_m,
-            RB_TRACKING_VALID if b.tracked else 0,
-        )
-        for b in bodies
-    )
-    out = struct.pack("<i", frame_number & 0x7FFFFFFF)
-    out += _section(version, 0)  # marker sets
-    out += _section(version, 0)  # other (unlabeled) markers
-    out += _section(version, len(bodies), rbs)
-    out += _section(version, 0)  # skeletons
-    if version >= (4, 1):
-        out += _section(version, 0)  # assets
-    out += _section(version, 0)  # labeled markers
-    out += _section(version, 0)  # force plates
-    out += _section(version, 0)  # devices
-    out += struct.pack("<II", 0, 0)  # timecode, subframe
-    out += struct.pack("<d", timestamp_s)
-    out += struct.pack("<QQQ", exposure_ticks, received_ticks, transmit_ticks)
-    if version >= (4, 1):
-        out += struct.pack("<II", 0, 0)  # precision timestamp (PTP): not kept
-    out += struct.pack("<h", 0)  # frame params
-    out += struct.pack("<i", 0)  # end of data
-    return _packet(NAT_FRAMEOFDATA, out)
-
-
 # ---------------------------------------------------------------- server
 
 
@@ -317,7 +205,7 @@ class NatNetServer:
             raise ValueError(f"rigid-body names must be unique: {list(bodies)}")
         self.bodies: list[tuple[int, str]] = [(i, n) for i, n in enumerate(bodies, start=1)]
         for _, name in self.bodies:
-            _name(name)
+            rigid_body_name(name)
         self._ids = {name: i for i, name in self.bodies}
         self._pose_source = pose_source
         self._clock = clock
@@ -434,8 +322,6 @@ class NatNetServer:
                 if self._stop.is_set():
                     return
                 continue
-            if len(data) < 4:
-                continue
             reply = self.answer(data, addr)
             if reply is not None:
                 try:
@@ -444,11 +330,16 @@ class NatNetServer:
                     log.debug("reply to %s failed: %s", addr, err)
 
     def answer(self, data: bytes, addr: tuple[str, int]) -> bytes | None:
-        """The reply to one command-port datagram from ``addr`` (None: no reply)."""
-        message_id, _ = struct.unpack_from("<HH", data)
+        """The reply to one command-port datagram from ``addr`` (None: no reply).
+
+        A datagram shorter than a packet header is not a request: no reply, not counted.
+        """
+        kind = message_id(data)
+        if kind is None:
+            return None
         o = self.options
         self.stats.requests += 1
-        if message_id == NAT_CONNECT:
+        if kind == NAT_CONNECT:
             if o.transport == "unicast":
                 with self._lock:
                     new = addr[0] not in self._clients
@@ -458,23 +349,23 @@ class NatNetServer:
             return server_info_packet(
                 o.natnet_version, o.data_port, o.transport == "multicast", o.multicast_group
             )
-        if message_id == NAT_REQUEST_MODELDEF:
+        if kind == NAT_REQUEST_MODELDEF:
             return model_def_packet(o.natnet_version, self.bodies)
-        if message_id == NAT_REQUEST_FRAMEOFDATA:
+        if kind == NAT_REQUEST_FRAMEOFDATA:
             return self._last_frame
-        if message_id == NAT_REQUEST:
-            return _packet(NAT_RESPONSE, struct.pack("<i", 0))
-        if message_id == NAT_ECHOREQUEST:
+        if kind == NAT_REQUEST:
+            return packet(NAT_RESPONSE, struct.pack("<i", 0))
+        if kind == NAT_ECHOREQUEST:
             stamp = struct.pack("<q", time.monotonic_ns() - self._t0_ns)
-            return _packet(NAT_ECHORESPONSE, data[4:12].ljust(8, b"\0") + stamp)
-        if message_id == NAT_KEEPALIVE:
+            return packet(NAT_ECHORESPONSE, data[4:12].ljust(8, b"\0") + stamp)
+        if kind == NAT_KEEPALIVE:
             return None
-        if message_id == NAT_DISCONNECT:
+        if kind == NAT_DISCONNECT:
             with self._lock:
                 self._clients.discard(addr[0])
             log.info("client %s disconnected", addr[0])
             return None
-        return _packet(NAT_UNRECOGNIZED_REQUEST, b"")
+        return packet(NAT_UNRECOGNIZED_REQUEST, b"")
 
     # -- data stream
 
@@ -639,121 +530,3 @@ def serve_arena(
     )
     server.start()
     return server
-
-
-# ---------------------------------------------------------------- runner
-
-
-def configure(parser: argparse.ArgumentParser) -> None:
-    """The standalone runner's options."""
-    from services.sim.pointer import POINTER_HELP
-    from shared.bus import add_zenoh_arguments
-    from shared.fleet import add_fleet_argument
-
-    add_fleet_argument(parser)
-    g = parser.add_argument_group("natnet")
-    g.add_argument("--host", help="address to serve on (default: the fleet's mocap.host)")
-    g.add_argument(
-        "--command-port", type=int, help="command port (default mocap.options.port_command or 1510)"
-    )
-    g.add_argument("--data-port", type=int, default=1511, help="data port (default 1511)")
-    g.add_argument("--transport", choices=["unicast", "multicast"], default="unicast")
-    g.add_argument("--multicast-group", default=DEFAULT_GROUP)
-    g.add_argument(
-        "--rate", type=float, dest="rate_hz", help="frames per second (default mocap.rate_hz)"
-    )
-    g.add_argument(
-        "--noise", type=float, default=0.0, dest="noise_std_m", help="position noise std, m"
-    )
-    g.add_argument("--latency-ms", type=float, default=0.0, help="delay of every frame, ms")
-    g.add_argument("--up-axis", choices=["y", "z"], help="streamed up axis (default y)")
-    g.add_argument(
-        "--natnet-version", default="4.1", choices=[f"{a}.{b}" for a, b in SUPPORTED_VERSIONS]
-    )
-    g.add_argument(
-        "--occlude",
-        action="append",
-        default=[],
-        type=parse_occlusion,
-        metavar="BODY@Ts+Ds",
-        help="lose BODY T s after start for D s, e.g. d2@10s+1.5s (add ':missing' to drop it "
-        "from frames rather than flag it untracked); repeatable",
-    )
-    g.add_argument("--pointer", default="still", help=POINTER_HELP)
-    g.add_argument(
-        "--live",
-        action="store_true",
-        help="also move any body live with PointerSet messages on {prefix}/sim/pointer/set",
-    )
-    g.add_argument("--duration", type=float, help="stop after this many seconds")
-    g.add_argument("--seed", type=int, help="seed of the noise")
-    add_zenoh_arguments(parser)
-
-
-def run(args: argparse.Namespace) -> int:
-    """Serve until SIGINT/SIGTERM or ``--duration``."""
-    import contextlib
-
-    from services.sim.pointer import ScriptedArena, parse_pointer_script
-    from shared.bus import Bus, zenoh_options
-    from shared.fleet import load_fleet
-    from shared.models.pointer import PointerSet
-
-    fleet = load_fleet(args.config)
-    major, minor = (int(x) for x in args.natnet_version.split("."))
-    options = natnet_options_from_fleet(
-        fleet,
-        address=args.host,
-        command_port=args.command_port,
-        data_port=args.data_port,
-        transport=args.transport,
-        multicast_group=args.multicast_group,
-        rate_hz=args.rate_hz,
-        noise_std_m=args.noise_std_m,
-        latency_ms=args.latency_ms,
-        up_axis=args.up_axis,
-        natnet_version=(major, minor),
-        occlusions=tuple(args.occlude),
-        seed=args.seed,
-    )
-    script = parse_pointer_script(args.pointer, fleet)
-    arena = ScriptedArena(fleet, script)
-    live = args.live or args.pointer.strip() == "zenoh"
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    with contextlib.ExitStack() as stack:
-        if live:
-            bus = stack.enter_context(Bus(zenoh_options(args, fleet.zenoh)))
-            bus.subscribe(bus.keys.sim_pointer_set(), PointerSet, arena.set_live)
-            bus.alive("sim-natnet", options.address)
-        server = serve_arena(fleet, arena.poses, options)
-        arena.start(server.elapsed)
-        stack.callback(server.stop)
-        log.info(
-            "serving %s, pointer '%s'%s", fleet.body_ids(), args.pointer, " (live)" if live else ""
-        )
-        stop.wait(args.duration)
-        elapsed = max(server.elapsed(), 1e-9)
-        sent = server.stats.frames_sent
-        log.info("sent %d frames in %.1f s (%.0f Hz)", sent, elapsed, sent / elapsed)
-    return 0
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m services.sim.natnet``."""
-    parser = argparse.ArgumentParser(
-        prog="python -m services.sim.natnet",
-        description="Serve a fleet's bodies and a scripted pointer as an OptiTrack NatNet server.",
-    )
-    parser.add_argument("--log-level", default="INFO")
-    configure(parser)
-    args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=args.log_level.upper(), format="%(asctime)s %(levelname)s %(name)s: %(message)s"
-    )
-    return run(args)
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

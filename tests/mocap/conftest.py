@@ -17,8 +17,6 @@ from shared.models.mocap import MocapStatus
 from shared.models.pose import BodyPose
 from tests.support.procs import env_for_child, free_port, running, wait_for, wingman_command
 
-PYTHON_NATNET = ["-m", "services.sim.natnet"]
-
 FLEET = """\
 drones:
   - id: d1
@@ -122,8 +120,6 @@ def arena(
 
     @contextlib.contextmanager
     def start(*server_args: str, mocap_args: tuple[str, ...] = ()) -> Iterator[Arena]:
-        import sys
-
         data_port = free_udp_port()
         poses = Poses()
         bus.subscribe(bus.keys.body_pose("*"), BodyPose, poses.add)
@@ -131,9 +127,8 @@ def arena(
         mocap_cmd = wingman_command(
             "mocap", "--config", str(fleet), "--connect", zenoh_router, *mocap_args
         )
-        server_cmd = [
-            sys.executable,
-            *PYTHON_NATNET,
+        server_cmd = wingman_command(
+            "natnet",
             "--config",
             str(fleet),
             "--data-port",
@@ -142,7 +137,7 @@ def arena(
             "--connect",
             zenoh_router,
             *server_args,
-        ]
+        )
         with running(mocap_cmd, log=tmp_path / "mocap.log"):
             # Ingestion is up (and pinging the command port) before the server starts,
             # so server-time scripts line up with the test.

@@ -11,24 +11,21 @@ import numpy as np
 import pytest
 
 from services.mocap.sources import natnet_ping
-from services.sim.natnet import (
-    NAT_FRAMEOFDATA,
-    NAT_MODELDEF,
-    NAT_SERVERINFO,
-    NAT_UNRECOGNIZED_REQUEST,
-    NatNetOptions,
-    NatNetServer,
-    Occlusion,
-    StreamedBody,
-    frame_packet,
-    model_def_packet,
-    parse_occlusion,
-    server_info_packet,
-)
+from services.sim.natnet import NatNetOptions, NatNetServer, Occlusion, parse_occlusion
 from services.sim.pointer import ScriptedArena, parse_pointer_script
 from shared.errors import ConfigError
 from shared.fleet import load_fleet
 from shared.models.pointer import PointerSet
+from shared.natnet import (
+    NAT_FRAMEOFDATA,
+    NAT_MODELDEF,
+    NAT_SERVERINFO,
+    NAT_UNRECOGNIZED_REQUEST,
+    StreamedBody,
+    frame_packet,
+    model_def_packet,
+    server_info_packet,
+)
 from shared.trajectory import PoseSample, Track, read_csv, read_trajectory, write_csv, write_tum
 
 
@@ -90,6 +87,9 @@ def test_server_answers_commands_and_pings() -> None:
     assert server.clients == ["127.0.0.5"]
     assert server.answer(struct.pack("<HH", 9, 0), ("127.0.0.5", 4000)) is None
     assert server.clients == []
+    requests = server.stats.requests
+    assert server.answer(b"\x00\x00\x00", ("127.0.0.5", 4000)) is None  # shorter than a header
+    assert server.stats.requests == requests
     assert (
         struct.unpack_from("<H", server.answer(struct.pack("<HH", 77, 0), ("x", 1)))[0]
         == NAT_UNRECOGNIZED_REQUEST

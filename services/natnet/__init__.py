@@ -1,0 +1,1 @@
+"""``wingman natnet``: a fleet's bodies, scripted, served as an OptiTrack NatNet server."""
