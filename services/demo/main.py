@@ -19,10 +19,10 @@ from pathlib import Path
 
 from services.client.http import ApiClient, ApiRequestError, ApiUnreachableError
 from services.client.swarm import Swarm
-from services.launcher.compose import parse_duration
-from services.launcher.process import die_with_parent_hook
+from shared.duration import parse_duration
 from shared.fleet import Fleet, add_fleet_argument, fleet_path, load_fleet
 from shared.models import FormationSpec
+from shared.process import die_with_parent_hook
 
 log = logging.getLogger("wingman.demo")
 

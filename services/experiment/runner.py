@@ -47,7 +47,6 @@ from services.experiment.graph import (
 )
 from services.experiment.pointer import PointerPlayer, RelativeScript, start_pose
 from services.experiment.scenarios import TAKEOFF_ALTITUDE_M, Scenario
-from services.launcher.process import die_with_parent_hook
 from services.report import build_report
 from services.report.episode import episode_of
 from services.report.flight import load_flight
@@ -57,6 +56,7 @@ from shared.bus import Bus, ZenohOptions
 from shared.errors import WingmanError
 from shared.fleet import Fleet, load_fleet
 from shared.models.formation import Law
+from shared.process import die_with_parent_hook
 from shared.recording.reader import read_messages
 
 log = logging.getLogger("wingman.experiment")

@@ -61,38 +61,14 @@ from shared.config_file import (
     read_text,
     validation_problems,
 )
+from shared.duration import parse_duration
 from shared.errors import ConfigError
 
 Condition = Literal["service_started", "service_healthy"]
 RestartPolicy = Literal["no", "on-failure", "always"]
 
 DRONE = "${drone}"
-_DURATION = re.compile(r"(\d+(?:\.\d*)?|\.\d+)(us|ms|s|m|h)")
-_UNIT = {"us": 1e-6, "ms": 1e-3, "s": 1.0, "m": 60.0, "h": 3600.0}
 _SERVICE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*\Z")
-
-
-def parse_duration(value: object) -> float:
-    """Seconds from a number or a docker duration string (``1m30s``, ``500ms``)."""
-    if isinstance(value, bool):
-        raise ValueError("expected a duration such as 2s, 500ms or 1m30s")
-    if isinstance(value, int | float):
-        seconds = float(value)
-    elif isinstance(value, str) and value.strip():
-        text = value.strip()
-        pos, seconds = 0, 0.0
-        for match in _DURATION.finditer(text):
-            if match.start() != pos:
-                break
-            seconds += float(match[1]) * _UNIT[match[2]]
-            pos = match.end()
-        if pos != len(text) or pos == 0:
-            raise ValueError(f"'{value}' is not a duration such as 2s, 500ms or 1m30s")
-    else:
-        raise ValueError("expected a duration such as 2s, 500ms or 1m30s")
-    if seconds < 0 or seconds != seconds or seconds == float("inf"):
-        raise ValueError("a duration must be finite and not negative")
-    return seconds
 
 
 def _command(value: object) -> object:

@@ -2,11 +2,12 @@
 
 Each child runs the service's command itself (no shell unless the command
 needs one), in its own session and process group, with the Linux parent-death
-signal set to SIGKILL between fork and exec, so that the service dies with the
-launcher even when the launcher is SIGKILLed. The parent-death signal is not
-inherited by grandchildren; for those a :class:`Sentinel` process holds a pipe
-from the launcher and, when the pipe closes without the launcher having said
-goodbye, SIGKILLs every process group still on its list.
+signal set to SIGKILL between fork and exec (:mod:`shared.process`), so that
+the service dies with the launcher even when the launcher is SIGKILLed. The
+parent-death signal is not inherited by grandchildren; for those a
+:class:`Sentinel` process holds a pipe from the launcher and, when the pipe
+closes without the launcher having said goodbye, SIGKILLs every process group
+still on its list.
 
 The parent-death signal fires when the *thread* that forked the child ends, so
 children must be spawned from a thread that lives as long as the launcher: the
@@ -17,55 +18,19 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import ctypes
 import logging
 import os
 import signal
 import subprocess
 import sys
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+
+from shared.process import die_with_parent_hook
 
 log = logging.getLogger("wingman.launcher.process")
 
-_PR_SET_PDEATHSIG = 1
 SENTINEL_SCRIPT = Path(__file__).with_name("sentinel.py")
-
-
-def _load_prctl() -> Callable[..., int] | None:
-    if not sys.platform.startswith("linux"):
-        return None
-    try:
-        return ctypes.CDLL(None, use_errno=True).prctl  # type: ignore[no-any-return]
-    except (OSError, AttributeError):
-        return None
-
-
-_prctl = _load_prctl()
-
-
-def die_with_parent_hook() -> Callable[[], None]:
-    """A ``preexec_fn``: set PR_SET_PDEATHSIG=SIGKILL, then make sure the parent is
-    still the one that forked us (if it died before prctl, we were already
-    re-parented and no signal would ever come)."""
-    parent = os.getpid()
-    prctl = _prctl
-    # Build the ctypes arguments before fork: the child should only make the call.
-    args = (
-        ctypes.c_int(_PR_SET_PDEATHSIG),
-        ctypes.c_ulong(signal.SIGKILL),
-        ctypes.c_ulong(0),
-        ctypes.c_ulong(0),
-        ctypes.c_ulong(0),
-    )
-
-    def hook() -> None:
-        if prctl is not None:
-            prctl(*args)
-        if os.getppid() != parent:
-            os.kill(os.getpid(), signal.SIGKILL)
-
-    return hook
 
 
 class Child:

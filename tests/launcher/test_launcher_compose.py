@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from services.launcher.compose import load_compose, parse_duration, project_name
+from services.launcher.compose import load_compose, project_name
 from services.launcher.interpolate import InterpolationError, substitute
 from shared.errors import ConfigError
 
@@ -325,16 +325,6 @@ def test_substitution_forms() -> None:
         substitute("${UNSET:?need it}", values, env)
     with pytest.raises(InterpolationError, match="'fleet' is not set"):
         substitute("${fleet}", values, env)
-
-
-def test_durations() -> None:
-    assert parse_duration("1m30s") == 90.0
-    assert parse_duration("250ms") == 0.25
-    assert parse_duration(3) == 3.0
-    assert parse_duration("1h") == 3600.0
-    for bad in ("", "5", "s", "1x", "-1s", True):
-        with pytest.raises(ValueError):
-            parse_duration(bad)
 
 
 def test_the_shipped_compose_file_is_valid() -> None:

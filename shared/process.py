@@ -1,0 +1,55 @@
+"""Children that die with their parent: the Linux parent-death signal, set between fork and exec.
+
+Any process that starts another that must not outlive it (the launcher its
+services; ``wingman demo`` and ``wingman experiment`` the launcher) passes
+:func:`die_with_parent_hook` as ``preexec_fn``. The signal fires when the
+*thread* that forked the child ends, so spawn from a thread that lives as long
+as the parent. It is not inherited by grandchildren. Elsewhere than Linux the
+hook does nothing but check the parent.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import signal
+import sys
+from collections.abc import Callable
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _load_prctl() -> Callable[..., int] | None:
+    if not sys.platform.startswith("linux"):
+        return None
+    try:
+        return ctypes.CDLL(None, use_errno=True).prctl  # type: ignore[no-any-return]
+    except (OSError, AttributeError):
+        return None
+
+
+_prctl = _load_prctl()
+
+
+def die_with_parent_hook() -> Callable[[], None]:
+    """A ``preexec_fn``: set PR_SET_PDEATHSIG=SIGKILL, then make sure the parent is
+    still the one that forked us (if it died before prctl, we were already
+    re-parented and no signal would ever come)."""
+    parent = os.getpid()
+    prctl = _prctl
+    # Build the ctypes arguments before fork: the child should only make the call.
+    args = (
+        ctypes.c_int(_PR_SET_PDEATHSIG),
+        ctypes.c_ulong(signal.SIGKILL),
+        ctypes.c_ulong(0),
+        ctypes.c_ulong(0),
+        ctypes.c_ulong(0),
+    )
+
+    def hook() -> None:
+        if prctl is not None:
+            prctl(*args)
+        if os.getppid() != parent:
+            os.kill(os.getpid(), signal.SIGKILL)
+
+    return hook
