@@ -35,9 +35,9 @@ def stop(rundir: RunDir, timeout: float, poll: float = 0.05) -> bool:
     """
     if not rundir.running():
         return False
-    state = rundir.read() or {}
-    pid = state.get("launcher_pid")
-    if not isinstance(pid, int) or pid <= 1:
+    state = rundir.read()
+    pid = state.launcher_pid if state is not None else None
+    if pid is None or pid <= 1:
         raise LauncherError(f"the run state of '{rundir.project}' names no launcher pid")
     with contextlib.suppress(ProcessLookupError):  # if it ended meanwhile, the lock is free
         os.kill(pid, signal.SIGTERM)

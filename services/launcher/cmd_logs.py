@@ -85,8 +85,8 @@ def run(args: argparse.Namespace) -> int:
         return 1
     path = rundir.log_path(args.service)
     if not path.is_file():
-        state = rundir.read() or {}
-        known = ", ".join(state.get("services", {})) or "none"
+        state = rundir.read()
+        known = ", ".join(state.services if state is not None else ()) or "none"
         print(
             f"wingman logs: project '{rundir.project}' has no service '{args.service}' "
             f"(known: {known})",

@@ -6,10 +6,10 @@ import argparse
 import json
 import sys
 import time
-from typing import Any
 
 from services.launcher.errors import LauncherError
 from services.launcher.project import add_file_arguments, find_project
+from services.launcher.state import RunState
 
 COLUMNS = ("SERVICE", "STATE", "HEALTH", "PID", "RESTARTS", "UPTIME")
 
@@ -33,20 +33,20 @@ def uptime(started_at: float | None, now: float) -> str:
     return f"{seconds // 3600}h{seconds // 60 % 60:02d}m"
 
 
-def table(state: dict[str, Any], *, running: bool, now: float | None = None) -> str:
-    """The ``ps`` table of a state document."""
+def table(state: RunState, *, running: bool, now: float | None = None) -> str:
+    """The ``ps`` table of a run state."""
     now = time.time() if now is None else now
     rows = [COLUMNS]
-    for name, svc in state.get("services", {}).items():
-        live = running and svc.get("pid") is not None
+    for name, svc in state.services.items():
+        live = running and svc.pid is not None
         rows.append(
             (
                 name,
-                str(svc.get("state", "?")),
-                str(svc.get("health") or "-"),
-                str(svc.get("pid")) if live else "-",
-                str(svc.get("restarts", 0)),
-                uptime(svc.get("started_at"), now) if live else "-",
+                str(svc.state),
+                svc.health or "-",
+                str(svc.pid) if live else "-",
+                str(svc.restarts),
+                uptime(svc.started_at, now) if live else "-",
             )
         )
     widths = [max(len(r[i]) for r in rows) for i in range(len(COLUMNS))]
@@ -69,9 +69,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"wingman ps: project '{rundir.project}' has no run state", file=sys.stderr)
         return 1
     if args.json:
-        print(json.dumps({**state, "running": running}, indent=2))
+        print(json.dumps({**state.model_dump(mode="json"), "running": running}, indent=2))
         return 0
-    pid = state.get("launcher_pid")
+    pid = state.launcher_pid
     if running:
         print(f"project {rundir.project}: up (launcher pid {pid})")
     else:

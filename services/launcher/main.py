@@ -21,7 +21,6 @@ import signal
 import sys
 import time
 from pathlib import Path
-from typing import Any
 
 from services.launcher.errors import LauncherError
 from services.launcher.expand import Plan
@@ -29,7 +28,7 @@ from services.launcher.health import DEFAULT_CONNECT
 from services.launcher.hooks import land_fleet
 from services.launcher.output import LogRouter, colour_wanted
 from services.launcher.project import add_selection_arguments, load_plan, preflight
-from services.launcher.state import RunDir, state_root
+from services.launcher.state import RunDir, RunState, state_root
 from services.launcher.supervisor import Supervisor, SupervisorOptions
 from shared.bus import ENV_CONNECT
 from shared.errors import WingmanError
@@ -157,19 +156,29 @@ async def _up(plan: Plan, args: argparse.Namespace, rundir: RunDir) -> int:
         state_logs=rundir.log_dir,
         log_dir=Path(args.log_dir) if args.log_dir else None,
     )
-    meta: dict[str, Any] = {
-        "project": plan.project,
-        "compose_file": str(plan.compose_path.resolve()),
-        "launcher_pid": os.getpid(),
-        "started_at": time.time(),
-        "sim": bool(args.sim),
-        "prefix": plan.prefix,
-        "drones": list(plan.drones),
-        "log_dir": str(rundir.log_dir),
-    }
+    compose_file = str(plan.compose_path.resolve())
+    started_at = time.time()
 
-    def write(snapshot: dict[str, Any]) -> None:
-        rundir.write({**meta, "running": True, "updated_at": time.time(), **snapshot})
+    def state(*, running: bool) -> RunState:
+        now = time.time()
+        return RunState(
+            project=plan.project,
+            compose_file=compose_file,
+            launcher_pid=os.getpid(),
+            started_at=started_at,
+            sim=bool(args.sim),
+            prefix=plan.prefix,
+            drones=list(plan.drones),
+            log_dir=str(rundir.log_dir),
+            running=running,
+            updated_at=now,
+            ended_at=None if running else now,
+            stopping=supervisor.stopping,
+            services=supervisor.snapshot(),
+        )
+
+    def write() -> None:
+        rundir.write(state(running=True))
 
     async def land() -> None:
         await asyncio.to_thread(land_fleet, plan.api_url)
@@ -192,7 +201,7 @@ async def _up(plan: Plan, args: argparse.Namespace, rundir: RunDir) -> int:
     signals = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
     for sig in signals:
         loop.add_signal_handler(sig, functools.partial(_on_signal, supervisor, sig))
-    write(supervisor.snapshot())
+    write()
     log.info("project %s: starting %d services", plan.project, len(names))
     try:
         code = await supervisor.run()
@@ -200,15 +209,7 @@ async def _up(plan: Plan, args: argparse.Namespace, rundir: RunDir) -> int:
         for sig in signals:
             loop.remove_signal_handler(sig)
         logs.close()
-        rundir.write(
-            {
-                **meta,
-                "running": False,
-                "updated_at": time.time(),
-                "ended_at": time.time(),
-                **supervisor.snapshot(),
-            }
-        )
+        rundir.write(state(running=False))
     return code
 
 

@@ -8,9 +8,11 @@ One directory per compose project under the state root
     <root>/<project>/lock           flock'ed by the running launcher
     <root>/<project>/logs/<service>.log
 
-``state.json`` is rewritten atomically (write, then rename) on every change.
-Whether a launcher runs is told by the lock, not by the pid in the file, so a
-launcher that was SIGKILLed never looks alive.
+``state.json`` is a :class:`RunState`, rewritten atomically (write, then
+rename) on every change; read it with :meth:`RunDir.read`, which anything that
+watches a graph (``wingman ps``, ``wingman experiment``) does rather than parse
+the JSON itself. Whether a launcher runs is told by the lock, not by the pid in
+the file, so a launcher that was SIGKILLed never looks alive.
 """
 
 from __future__ import annotations
@@ -19,13 +21,74 @@ import contextlib
 import fcntl
 import json
 import os
+from enum import StrEnum
 from pathlib import Path
-from typing import Any
+from typing import Literal
 
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from services.launcher.compose import Condition
 from services.launcher.errors import LauncherError
 
 ENV_STATE_DIR = "WINGMAN_STATE_DIR"
-STATE_VERSION = 1
+
+
+class ServiceState(StrEnum):
+    """Where a service is in its life (``wingman ps``'s STATE column)."""
+
+    WAITING = "waiting"  # for its dependencies
+    RUNNING = "running"
+    RESTARTING = "restarting"  # it exited; it starts again after a backoff
+    STOPPING = "stopping"
+    STOPPED = "stopped"  # by the launcher
+    EXITED = "exited"  # by itself, with code 0
+    FAILED = "failed"  # a bad exit, a start that failed, or given up on
+    BLOCKED = "blocked"  # never started: a dependency will never be ready
+
+
+#: States a service does not leave (its runner has finished).
+FINAL_STATES = frozenset(
+    {ServiceState.STOPPED, ServiceState.EXITED, ServiceState.FAILED, ServiceState.BLOCKED}
+)
+#: A running service's healthcheck, once it has one.
+Health = Literal["starting", "healthy", "unhealthy"]
+
+
+class ServiceRecord(BaseModel):
+    """One service in the run state."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    state: ServiceState
+    health: Health | None = None
+    pid: int | None = None
+    restarts: int = 0
+    exit_code: int | None = Field(default=None, description="negative: killed by that signal")
+    started_at: float | None = Field(default=None, description="Unix time, s")
+    drone: str | None = None
+    depends_on: dict[str, Condition] = Field(default_factory=dict)
+    message: str = ""
+
+
+class RunState(BaseModel):
+    """``state.json``: one ``wingman up`` and every service it runs, in start order."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+
+    version: Literal[1] = 1
+    project: str
+    compose_file: str
+    launcher_pid: int
+    started_at: float = Field(description="Unix time, s")
+    sim: bool
+    prefix: str
+    drones: list[str]
+    log_dir: str
+    running: bool = Field(description="as the launcher last wrote it; the lock is the truth")
+    updated_at: float
+    ended_at: float | None = None
+    stopping: bool = False
+    services: dict[str, ServiceRecord]
 
 
 def state_root(override: str | Path | None = None) -> Path:
@@ -80,10 +143,11 @@ class RunDir:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             os.close(fd)
-            state = self.read() or {}
+            state = self.read()
             raise LauncherError(
                 f"project '{self.project}' is already up (launcher pid "
-                f"{state.get('launcher_pid', '?')}); see `wingman ps`, stop it with `wingman down`"
+                f"{state.launcher_pid if state is not None else '?'}); see `wingman ps`, "
+                "stop it with `wingman down`"
             ) from None
         self._lock_fd = fd
 
@@ -109,22 +173,21 @@ class RunDir:
             os.close(fd)
         return False
 
-    def write(self, state: dict[str, Any]) -> None:
+    def write(self, state: RunState) -> None:
         """Replace ``state.json`` atomically."""
         tmp = self.state_file.with_name(f".state.{os.getpid()}.tmp")
-        data = json.dumps({"version": STATE_VERSION, **state}, indent=2, sort_keys=False)
+        data = json.dumps(state.model_dump(mode="json"), indent=2, sort_keys=False)
         with open(tmp, "w", encoding="utf-8") as out:
             out.write(data + "\n")
         os.replace(tmp, self.state_file)
 
-    def read(self) -> dict[str, Any] | None:
-        """The last state written, or None."""
+    def read(self) -> RunState | None:
+        """The last state written, or None (none yet, or not one this launcher writes)."""
         try:
-            with open(self.state_file, encoding="utf-8") as src:
-                data = json.load(src)
-        except (FileNotFoundError, json.JSONDecodeError):
+            with open(self.state_file, "rb") as src:
+                return RunState.model_validate_json(src.read())
+        except (FileNotFoundError, ValidationError):
             return None
-        return data if isinstance(data, dict) else None
 
     def reset_logs(self, services: list[str]) -> None:
         """Start this run's log files empty (and drop those of services no longer run)."""

@@ -28,25 +28,14 @@ import time
 from collections.abc import Awaitable, Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from services.launcher.expand import Plan, ServiceSpec
 from services.launcher.health import LivelinessClient, Probe, make_probe
 from services.launcher.output import LogRouter, pump
 from services.launcher.process import Child, Sentinel, spawn
+from services.launcher.state import FINAL_STATES, Health, ServiceRecord, ServiceState
 
 log = logging.getLogger("wingman.launcher")
-
-WAITING = "waiting"
-RUNNING = "running"
-RESTARTING = "restarting"
-STOPPING = "stopping"
-STOPPED = "stopped"
-EXITED = "exited"
-FAILED = "failed"
-BLOCKED = "blocked"
-#: States a service does not leave (its runner has finished).
-FINAL = frozenset({STOPPED, EXITED, FAILED, BLOCKED})
 
 
 @dataclass
@@ -75,8 +64,8 @@ class Runner:
     def __init__(self, spec: ServiceSpec, supervisor: Supervisor) -> None:
         self.spec = spec
         self.sup = supervisor
-        self.state = WAITING
-        self.health: str | None = None  # starting / healthy / unhealthy while it runs
+        self.state = ServiceState.WAITING
+        self.health: Health | None = None  # while it runs
         self.pid: int | None = None
         self.restarts = 0
         self.exit_code: int | None = None
@@ -92,25 +81,25 @@ class Runner:
 
     # -- bookkeeping ------------------------------------------------------------
 
-    def _set(self, state: str, message: str | None = None) -> None:
+    def _set(self, state: ServiceState, message: str | None = None) -> None:
         self.state = state
         if message is not None:
             self.message = message
         self.sup.changed()
 
-    def snapshot(self) -> dict[str, Any]:
+    def snapshot(self) -> ServiceRecord:
         """What ``wingman ps`` shows."""
-        return {
-            "state": self.state,
-            "health": self.health,
-            "pid": self.pid,
-            "restarts": self.restarts,
-            "exit_code": self.exit_code,
-            "started_at": self.started_at,
-            "drone": self.spec.drone,
-            "depends_on": dict(self.spec.depends_on),
-            "message": self.message,
-        }
+        return ServiceRecord(
+            state=self.state,
+            health=self.health,
+            pid=self.pid,
+            restarts=self.restarts,
+            exit_code=self.exit_code,
+            started_at=self.started_at,
+            drone=self.spec.drone,
+            depends_on=dict(self.spec.depends_on),
+            message=self.message,
+        )
 
     @property
     def cwd(self) -> Path:
@@ -137,8 +126,8 @@ class Runner:
             if await self._wait_dependencies():
                 await self._run_loop()
         finally:
-            if self.state not in FINAL:
-                self._set(STOPPED)
+            if self.state not in FINAL_STATES:
+                self._set(ServiceState.STOPPED)
             self.finished.set()
             self.sup.changed()
 
@@ -149,7 +138,7 @@ class Runner:
             wanted = "healthy" if condition == "service_healthy" else "started"
             if event.is_set():
                 continue
-            self._set(WAITING, f"waiting for {dep_name} to be {wanted}")
+            self._set(ServiceState.WAITING, f"waiting for {dep_name} to be {wanted}")
             log.info("%s waits for %s to be %s", self.spec.name, dep_name, wanted)
             waits = {
                 asyncio.ensure_future(event.wait()),
@@ -162,11 +151,13 @@ class Runner:
                 for w in waits:
                     w.cancel()
             if self.stop_requested.is_set():
-                self._set(STOPPED, "stopped before it started")
+                self._set(ServiceState.STOPPED, "stopped before it started")
                 return False
             if not event.is_set():
                 why = f"{dep_name} is {dep.state}" + (" (gave up)" if dep.gave_up else "")
-                self._set(BLOCKED, f"not started: it needs {dep_name} {wanted}, but {why}")
+                self._set(
+                    ServiceState.BLOCKED, f"not started: it needs {dep_name} {wanted}, but {why}"
+                )
                 log.error(
                     "%s will not start: it needs %s to be %s, but %s",
                     self.spec.name,
@@ -187,16 +178,16 @@ class Runner:
             code = await self._run_once()
             ran_for = time.monotonic() - began
             if self.stop_requested.is_set():
-                self._set(STOPPED, f"stopped ({describe_exit(code)})")
+                self._set(ServiceState.STOPPED, f"stopped ({describe_exit(code)})")
                 log.info("%s stopped (%s)", spec.name, describe_exit(code))
                 return
             restart = spec.restart == "always" or (spec.restart == "on-failure" and code != 0)
             if not restart:
                 if code == 0:
-                    self._set(EXITED, "exited with code 0")
+                    self._set(ServiceState.EXITED, "exited with code 0")
                     log.info("%s exited with code 0", spec.name)
                 else:
-                    self._set(FAILED, describe_exit(code))
+                    self._set(ServiceState.FAILED, describe_exit(code))
                     log.error("%s %s (restart: %s)", spec.name, describe_exit(code), spec.restart)
                 return
             now = time.monotonic()
@@ -218,11 +209,13 @@ class Runner:
                 self.restarts + 1,
                 delay,
             )
-            self._set(RESTARTING, f"{describe_exit(code)}; restarting in {delay:.3g} s")
+            self._set(
+                ServiceState.RESTARTING, f"{describe_exit(code)}; restarting in {delay:.3g} s"
+            )
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(self.stop_requested.wait(), delay)
             if self.stop_requested.is_set():
-                self._set(STOPPED, "stopped while waiting to restart")
+                self._set(ServiceState.STOPPED, "stopped while waiting to restart")
                 return
             self.restarts += 1
 
@@ -238,7 +231,9 @@ class Runner:
         if waiting:
             verb = "depends" if len(waiting) == 1 else "depend"
             tail = f"; {', '.join(waiting)} {verb} on it being healthy"
-        self._set(FAILED, f"gave up after {crashes} crashes within {spec.limits.window:g} s")
+        self._set(
+            ServiceState.FAILED, f"gave up after {crashes} crashes within {spec.limits.window:g} s"
+        )
         log.error(
             "giving up on %s: it crashed %d times within %g s (last: %s)%s",
             spec.name,
@@ -267,7 +262,7 @@ class Runner:
         if spec.health is not None:
             self.health = "starting"
         log.info("started %s (pid %d)%s", spec.name, child.pid, self._restart_note())
-        self._set(RUNNING, "")
+        self._set(ServiceState.RUNNING, "")
         self.started.set()
         assert child.stdout is not None
         pumping = asyncio.ensure_future(pump(child.stdout, self.sup.logs.for_service(spec.name)))
@@ -310,7 +305,7 @@ class Runner:
             spec.stop_grace_period if spec.stop_grace_period is not None else self.sup.options.grace
         )
         deadline = time.monotonic() + grace
-        self._set(STOPPING, "")
+        self._set(ServiceState.STOPPING, "")
         log.info("stopping %s (pid %d)", spec.name, child.pid)
         child.signal_group(signal.SIGTERM)
         force = asyncio.ensure_future(self.sup.force.wait())
@@ -370,7 +365,7 @@ class Runner:
         waiting = [
             name
             for name in self.sup.plan.dependents(self.spec.name)
-            if self.sup.runners[name].state == WAITING
+            if self.sup.runners[name].state == ServiceState.WAITING
             and self.sup.plan.services[name].depends_on[self.spec.name] == "service_healthy"
         ]
         tail = f"; {', '.join(waiting)} wait for it" if waiting else ""
@@ -393,7 +388,7 @@ class Supervisor:
         *,
         logs: LogRouter,
         options: SupervisorOptions | None = None,
-        on_change: Callable[[dict[str, Any]], None] | None = None,
+        on_change: Callable[[], None] | None = None,
     ) -> None:
         self.plan = plan
         self.logs = logs
@@ -423,15 +418,12 @@ class Supervisor:
             return
         self.stop.set()
 
-    def snapshot(self) -> dict[str, Any]:
+    def snapshot(self) -> dict[str, ServiceRecord]:
         """Every service's state, in start order."""
-        return {
-            "stopping": self.stopping,
-            "services": {name: r.snapshot() for name, r in self.runners.items()},
-        }
+        return {name: r.snapshot() for name, r in self.runners.items()}
 
     def changed(self) -> None:
-        """Something changed: write the state soon (bursts are written once)."""
+        """Something changed: call ``on_change`` soon (a burst calls it once)."""
         if self.on_change is None or self._write_pending:
             return
         self._write_pending = True
@@ -442,13 +434,17 @@ class Supervisor:
         self._write_pending = False
         if self.on_change is not None:
             try:
-                self.on_change(self.snapshot())
+                self.on_change()
             except OSError as exc:
                 log.warning("cannot write the run state: %s", exc)
 
     def exit_code(self) -> int:
         """1 if a service failed, gave up or was blocked; else 0."""
-        bad = [r for r in self.runners.values() if r.state in (FAILED, BLOCKED)]
+        bad = [
+            r
+            for r in self.runners.values()
+            if r.state in (ServiceState.FAILED, ServiceState.BLOCKED)
+        ]
         return 1 if bad else 0
 
     async def run(self) -> int:

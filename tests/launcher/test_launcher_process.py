@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -13,7 +14,7 @@ import pytest
 
 from services.launcher.errors import LauncherError
 from services.launcher.process import Sentinel, group_members, pid_alive
-from services.launcher.state import RunDir, state_root
+from services.launcher.state import RunDir, RunState, ServiceRecord, ServiceState, state_root
 from tests.launcher.helpers import read_pid
 from tests.support.procs import wait_for
 
@@ -82,8 +83,22 @@ def test_state_file_is_replaced_atomically_and_the_lock_tells_who_runs(tmp_path:
     assert not rundir.running() and rundir.read() is None
     rundir.acquire()
     try:
-        rundir.write({"launcher_pid": os.getpid(), "services": {}})
-        assert rundir.read() == {"version": 1, "launcher_pid": os.getpid(), "services": {}}
+        state = RunState(
+            project="proj",
+            compose_file="compose.yaml",
+            launcher_pid=os.getpid(),
+            started_at=1.0,
+            sim=True,
+            prefix="wingman",
+            drones=["d1"],
+            log_dir=str(rundir.log_dir),
+            running=True,
+            updated_at=2.0,
+            services={"gw-d1": ServiceRecord(state=ServiceState.RUNNING, pid=os.getpid())},
+        )
+        rundir.write(state)
+        assert rundir.read() == state
+        assert json.loads(rundir.state_file.read_text())["services"]["gw-d1"]["state"] == "running"
         assert [p.name for p in rundir.path.iterdir() if p.name.startswith(".")] == []
         other = RunDir(tmp_path / "root", "proj")
         assert other.running()

@@ -17,7 +17,7 @@ import pytest
 
 from services.launcher import cmd_down, cmd_logs, cmd_ps
 from services.launcher.process import pid_alive
-from services.launcher.state import RunDir
+from services.launcher.state import RunDir, ServiceState
 from tests.launcher.helpers import all_gone, events, prog, read_pid, svc
 from tests.support.procs import free_port, wait_for
 
@@ -137,8 +137,8 @@ def test_sigterm_stops_the_graph_in_reverse_order_and_leaves_nothing(
     assert stops[0] == "api" and stops[-1] == "router"
     assert set(stops[1:3]) == {"gw-d1", "gw-d2"}
     state = RunDir(work / "state", "orphans").read()
-    assert state is not None and not state["running"]
-    assert {s["state"] for s in state["services"].values()} == {"stopped"}
+    assert state is not None and not state.running and state.ended_at is not None
+    assert {s.state for s in state.services.values()} == {ServiceState.STOPPED}
 
 
 def test_sigkill_to_the_launcher_leaves_no_orphans(work: Path) -> None:
