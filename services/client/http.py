@@ -113,6 +113,13 @@ class ApiClient:
     def delete(self, path: str) -> Any:
         return self.request("DELETE", path)
 
+    def ready(self) -> bool:
+        """Whether the API says it is ready (``GET /readyz``); False while it cannot say so."""
+        try:
+            return bool(self.get("/readyz").get("ready"))
+        except (ApiUnreachableError, ApiRequestError):
+            return False
+
 
 def add_client_arguments(parser: argparse.ArgumentParser) -> None:
     """``--url`` and ``--token``, shared by every client role."""

@@ -11,24 +11,24 @@ import argparse
 import logging
 import math
 import signal
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
 
-from services.client.http import ApiClient, ApiRequestError, ApiUnreachableError
+from services.client.http import ApiClient
 from services.client.swarm import Swarm
+from services.launcher.graph import Graph, GraphError
 from shared.duration import parse_duration
 from shared.fleet import Fleet, add_fleet_argument, fleet_path, load_fleet
 from shared.models import FormationSpec
-from shared.process import die_with_parent_hook
 
 log = logging.getLogger("wingman.demo")
 
 
 #: The shapes of the demo's chain, link by link: pointer -> d1 -> d2 -> d3.
 SHAPES = ("rectangle", "square", "trapezoid")
+#: How long the graph may take to serve a ready API, s.
+API_TIMEOUT_S = 120.0
 
 
 def chain(slaves: list[str], spans: dict[str, float], root: str) -> dict[str, FormationSpec]:
@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     fleet_file = fleet_path(args.config).resolve()
     fleet = load_fleet(fleet_file)
     headless_s = parse_duration(args.headless_for) if args.headless_for else None
-    up = [sys.executable, "-m", "services", "up", "--sim", "--fleet", str(fleet_file)]
+    up = ["--sim", "--fleet", str(fleet_file)]
     if args.log_dir:
         up += ["--log-dir", str(args.log_dir)]
     if args.project_directory:
@@ -88,43 +88,24 @@ def run(args: argparse.Namespace) -> int:
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
-    launcher = subprocess.Popen(up, preexec_fn=die_with_parent_hook())
-    try:
-        return _fly(args, fleet, headless_s, launcher, stop)
-    finally:
-        if launcher.poll() is None:
-            launcher.send_signal(signal.SIGTERM)
-            try:
-                launcher.wait(30)
-            except subprocess.TimeoutExpired:
-                launcher.kill()
-                launcher.wait()
+    with Graph(up) as graph:
+        return _fly(args, fleet, headless_s, graph, stop)
 
 
 def _fly(
     args: argparse.Namespace,
     fleet: Fleet,
     headless_s: float | None,
-    launcher: subprocess.Popen[bytes],
+    graph: Graph,
     stop: threading.Event,
 ) -> int:
     api = ApiClient(args.api_url, actor="demo")
-    deadline = time.monotonic() + 120
-    while not stop.is_set():
-        if launcher.poll() is not None:
-            log.error("the launcher exited with %s before the API was ready", launcher.returncode)
-            return 1
-        try:
-            if api.get("/readyz").get("ready"):
-                break
-        except (ApiUnreachableError, ApiRequestError):
-            pass
-        if time.monotonic() > deadline:
-            log.error("the API did not become ready within 120 s")
-            return 1
-        stop.wait(0.25)
-    if stop.is_set():
-        return 130
+    try:
+        if not graph.wait_until(api.ready, API_TIMEOUT_S, "the API to be ready", stop=stop):
+            return 130
+    except GraphError as err:
+        log.error("%s", err)
+        return 1
     swarm = Swarm(args.api_url, actor="demo")
     drones = [d.id for d in fleet.drones]
     root = fleet.bodies[0].id if fleet.bodies else drones[0]

@@ -1,10 +1,11 @@
 """One run end to end: one scenario, one law, its own process graph, its own recording.
 
 :func:`run_once` writes the run's fleet file and graph (:mod:`.graph`), starts
-``wingman up --sim`` on them as a subprocess (the launcher starts the router,
-the simulator, mocap, a gateway and a controller per drone, the API and the
-recorder), and flies the scenario's timeline through the REST API
-(:class:`services.client.swarm.Swarm`), the way ``wingman demo`` does:
+``wingman up --sim`` on them as a subprocess (:class:`services.launcher.graph.Graph`;
+the launcher starts the router, the simulator, mocap, a gateway and a
+controller per drone, the API and the recorder), and flies the scenario's
+timeline through the REST API (:class:`services.client.swarm.Swarm`), the way
+``wingman demo`` does:
 
 1. wait for the API, every drone's link, take-off (take-off re-sent to drones
    still landed) and every drone at its take-off height, then 1 s to settle;
@@ -23,12 +24,9 @@ run: its record says why, and where the logs are.
 from __future__ import annotations
 
 import contextlib
-import json
 import logging
 import shutil
 import signal
-import subprocess
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -40,6 +38,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from services.client.http import ApiClient, ApiRequestError, ApiUnreachableError
 from services.client.swarm import Swarm
 from services.experiment.graph import (
+    COMPOSE_NAME,
     RECORDING_NAME,
     Endpoints,
     scrubbed_environ,
@@ -47,6 +46,8 @@ from services.experiment.graph import (
 )
 from services.experiment.pointer import PointerPlayer, RelativeScript, start_pose
 from services.experiment.scenarios import TAKEOFF_ALTITUDE_M, Scenario
+from services.launcher.graph import Graph, GraphError
+from services.launcher.state import RunDir
 from services.report import build_report
 from services.report.episode import episode_of
 from services.report.flight import load_flight
@@ -56,7 +57,6 @@ from shared.bus import Bus, ZenohOptions
 from shared.errors import WingmanError
 from shared.fleet import Fleet, load_fleet
 from shared.models.formation import Law
-from shared.process import die_with_parent_hook
 from shared.recording.reader import read_messages
 
 log = logging.getLogger("wingman.experiment")
@@ -72,6 +72,8 @@ AFTER_LEAD_S = 0.3
 #: After clearing the formations and landing, before stopping the graph.
 LANDING_S = 1.0
 STOP_TIMEOUT_S = 30.0
+#: What an API call raises while the API is not there yet (or any more).
+API_ERRORS = (ApiUnreachableError, ApiRequestError)
 
 
 class RunError(RuntimeError):
@@ -232,8 +234,24 @@ class _Attempt:
         self.flying = False  # past the take-off: a failure is no longer a start-up one
         self.endpoints = Endpoints.allocate(len(scenario.slaves), f"{scenario.name}-{law}")
         self.project = self.endpoints.prefix
-        self.state_file = run_dir / "state" / self.project / "state.json"
-        self._launcher: subprocess.Popen[bytes] | None = None
+        up_args = [
+            "--sim",
+            "-f", str(run_dir / COMPOSE_NAME),
+            "--project-directory", str(run_dir),
+            "--state-dir", str(run_dir / "state"),
+            "--connect", self.endpoints.router,
+            "--api-url", self.endpoints.api_url,
+            "--log-dir", str(run_dir / "logs"),
+            "--no-color",
+        ]  # fmt: skip
+        self.graph = Graph(
+            up_args,
+            state=RunDir(run_dir / "state", self.project),
+            output=run_dir / "launcher.log",
+            env=scrubbed_environ(),
+            cwd=run_dir,
+            stop_timeout_s=STOP_TIMEOUT_S,
+        )
         self._started = 0.0
 
     # ------------------------------------------------------------ the graph
@@ -241,21 +259,22 @@ class _Attempt:
     def fly(self) -> None:
         """Start the graph, fly the timeline, stop the graph; RunError if it cannot."""
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        fleet_file, compose_file = write_run_files(
+        fleet_file, _ = write_run_files(
             self.scenario, self.law, self.endpoints, self.run_dir, self.project
         )
         fleet = load_fleet(fleet_file)
-        self._launcher = self._start(compose_file)
+        self.graph.start()
         self._started = time.monotonic()
         try:
             self._fly(fleet)
-            self.check()
+            self.graph.check()
+        except GraphError as err:
+            raise self._error(err.message) from None
         finally:
-            self._stop()
+            code = self.graph.stop()
             self.mark("stopped")
             # The launcher's own bookkeeping (lock, state, a second copy of the logs).
             shutil.rmtree(self.run_dir / "state", ignore_errors=True)
-        code = self._launcher.returncode
         if code not in (0, -signal.SIGTERM):
             raise RunError(f"the launcher exited with {code}; see {self.run_dir}/logs")
         if not (self.run_dir / RECORDING_NAME).is_file():
@@ -265,86 +284,18 @@ class _Attempt:
         """Note when ``step`` began."""
         self.timeline[step] = round(time.monotonic() - self._started, 3)
 
-    def _start(self, compose: Path) -> subprocess.Popen[bytes]:
-        command = [
-            sys.executable, "-m", "services", "up", "--sim",
-            "-f", str(compose),
-            "--project-directory", str(self.run_dir),
-            "--state-dir", str(self.run_dir / "state"),
-            "--connect", self.endpoints.router,
-            "--api-url", self.endpoints.api_url,
-            "--log-dir", str(self.run_dir / "logs"),
-            "--no-color",
-        ]  # fmt: skip
-        out = open(self.run_dir / "launcher.log", "wb")  # noqa: SIM115 - the child keeps it
-        try:
-            return subprocess.Popen(
-                command,
-                stdout=out,
-                stderr=subprocess.STDOUT,
-                env=scrubbed_environ(),
-                cwd=self.run_dir,
-                preexec_fn=die_with_parent_hook(),
-            )
-        finally:
-            out.close()
-
-    def _stop(self) -> None:
-        launcher = self._launcher
-        if launcher is not None and launcher.poll() is None:
-            launcher.send_signal(signal.SIGTERM)
-            try:
-                launcher.wait(STOP_TIMEOUT_S)
-            except subprocess.TimeoutExpired:
-                launcher.kill()
-                launcher.wait()
-
-    def check(self) -> None:
-        """RunError unless the launcher runs and no service has ended or restarted."""
-        assert self._launcher is not None
-        if self._launcher.poll() is not None:
-            raise self._error(f"the launcher exited ({self._launcher.returncode})")
-        try:
-            state = json.loads(self.state_file.read_text())
-        except (OSError, ValueError):
-            return  # not written yet (or being replaced): nothing to say
-        bad = [
-            f"{name} {svc.get('state')}"
-            + (f" (exit {svc['exit_code']})" if svc.get("exit_code") is not None else "")
-            for name, svc in state.get("services", {}).items()
-            if svc.get("state") in ("exited", "failed", "blocked", "stopped", "restarting")
-            or svc.get("restarts")
-        ]
-        if bad:
-            raise self._error(f"not every service is running: {', '.join(bad)}")
-
     def _error(self, what: str) -> RunError:
         return RunError(f"{what}; see {self.run_dir}/logs", startup=not self.flying)
 
     def _wait(self, condition: Callable[[], bool], timeout_s: float, what: str) -> None:
-        deadline = time.monotonic() + timeout_s
-        while True:
-            self.check()
-            with contextlib.suppress(ApiUnreachableError, ApiRequestError):
-                if condition():
-                    return
-            if time.monotonic() >= deadline:
-                raise self._error(f"timed out after {timeout_s:.0f} s waiting for {what}")
-            time.sleep(0.2)
-
-    def _sleep(self, seconds: float) -> None:
-        """Sleep, failing at once if the graph goes down."""
-        deadline = time.monotonic() + seconds
-        while (left := deadline - time.monotonic()) > 0:
-            self.check()
-            time.sleep(min(0.25, left))
+        self.graph.wait_until(condition, timeout_s, what, ignore=API_ERRORS)
 
     # ------------------------------------------------------------ the timeline
 
     def _fly(self, fleet: Fleet) -> None:
         scenario, law, tag, endpoints = self.scenario, self.law, self.tag, self.endpoints
         api = ApiClient(endpoints.api_url, actor="experiment")
-        self._wait(lambda: bool(api.get("/readyz").get("ready")), API_TIMEOUT_S, "the API")
+        self._wait(api.ready, API_TIMEOUT_S, "the API")
         self.mark("api_ready")
         swarm = Swarm(endpoints.api_url, actor="experiment")
         drones = scenario.drones
@@ -363,7 +314,7 @@ class _Attempt:
             )
             self.flying = True
             self.mark("flying")
-            self._sleep(SETTLE_S)
+            self.graph.sleep(SETTLE_S)
             origin = start_pose(fleet)
             if scenario.lead_script:
                 self.say(f"{tag}: pointer: {scenario.lead_script}")
@@ -377,7 +328,7 @@ class _Attempt:
                 lead.wait(scenario.lead_s + 5.0)
                 origin = lead.stop()
                 self.sent += lead.sent
-                self._sleep(AFTER_LEAD_S)
+                self.graph.sleep(AFTER_LEAD_S)
             swarm.assign(scenario.specs(law), replace=True)
             t0 = time.monotonic()
             self.mark("assigned")
@@ -385,22 +336,22 @@ class _Attempt:
             motion: PointerPlayer | None = None
             try:
                 if scenario.motion_script and scenario.motion_delay_s < self.duration_s:
-                    self._sleep(scenario.motion_delay_s)
+                    self.graph.sleep(scenario.motion_delay_s)
                     self.mark("motion")
                     self.say(f"{tag}: pointer: {scenario.motion_script}")
                     motion = PointerPlayer(
                         RelativeScript(scenario.motion_script, fleet, origin), publisher.put, rate
                     ).start()
-                self._sleep(max(0.0, t0 + self.duration_s - time.monotonic()))
+                self.graph.sleep(max(0.0, t0 + self.duration_s - time.monotonic()))
                 self.mark("end")
             finally:
                 if motion is not None:
                     motion.stop()
                     self.sent += motion.sent
-            with contextlib.suppress(ApiUnreachableError, ApiRequestError):
+            with contextlib.suppress(*API_ERRORS):
                 swarm.assign(dict.fromkeys(drones), replace=False)
                 swarm.land()
-            self._sleep(LANDING_S)
+            self.graph.sleep(LANDING_S)
 
 
 def _altitude(swarm: Swarm, drone: str) -> float:
