@@ -85,8 +85,8 @@ def run(args: argparse.Namespace) -> int:
         return 1
     path = rundir.log_path(args.service)
     if not path.is_file():
-        state = rundir.read() or {}
-        known = ", ".join(state.get("services", {})) or "none"
+        state = rundir.read()
+        known = ", ".join(state.services if state is not None else ()) or "none"
         print(
             f"wingman logs: project '{rundir.project}' has no service '{args.service}' "
             f"(known: {known})",
@@ -106,9 +106,3 @@ def run(args: argparse.Namespace) -> int:
     except BrokenPipeError:
         return 0
     return 0
-
-
-if __name__ == "__main__":
-    from services.launcher.standalone import main as _standalone
-
-    sys.exit(_standalone("wingman logs", configure, run))
