@@ -406,6 +406,7 @@ def stages(n: int = 3000) -> list[tuple[str, float]]:
     from services.gateway.session import DroneSession
     from services.mocap.frames import BodySpec, encode_body_pose, encode_mocap_frame
     from services.mocap.gate import Verdict
+    from shared.airframe import Airframe
     from shared.fleet import ControlConfig
     from shared.models import BodyPose, MocapFrame
 
@@ -446,7 +447,9 @@ def stages(n: int = 3000) -> list[tuple[str, float]]:
         )
     )
     tracker = FormationTracker(
-        FormationSpec(master="pointer", shape="rectangle", distance_m=2.0), ControlConfig()
+        FormationSpec(master="pointer", shape="rectangle", distance_m=2.0),
+        ControlConfig(),
+        Airframe(),
     )
     own_poses = [BodyPose.model_validate_json(p) for p in own_json]
     master_poses = [BodyPose.model_validate_json(p) for p in master_json]

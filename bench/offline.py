@@ -4,7 +4,7 @@ Each run samples the truth at the mocap rate into :class:`BodyPose` messages
 (optionally with position noise and stamp jitter), feeds them to the same
 :class:`~services.controller.tracker.FormationTracker` the service uses, at
 most ``control_hz`` times a second, and flies the command on the simulator's
-own airframe model (:class:`services.sim.dynamics.Airframe`, stepped in
+own airframe model (:class:`services.sim.dynamics.SimAirframe`, stepped in
 process at the simulator's 200 Hz): ``u`` goes through the gateway's mapping
 (:func:`services.gateway.commands.pcmd_from_u`) and the AT codec (float32 on
 the wire) to the PCMD the simulated firmware flies, move or hover. Metrics
@@ -26,7 +26,8 @@ import numpy.typing as npt
 from services.controller.pacing import Pacer
 from services.controller.tracker import FormationTracker
 from services.gateway.commands import pcmd_from_u
-from services.sim.dynamics import Airframe, AirframeState, Setpoint
+from services.sim.dynamics import AirframeState, Setpoint, SimAirframe
+from shared.airframe import Airframe
 from shared.ardrone import Pcmd, decode_command
 from shared.fleet import ControlConfig, SimDynamicsConfig
 from shared.geometry import formation_error, segment_from_pose
@@ -156,7 +157,7 @@ class SimPlant:
         rng: np.random.Generator,
         move_bias_mps2: tuple[float, float] = (0.0, 0.0),
     ) -> None:
-        self.airframe = Airframe(params or SimDynamicsConfig(), rng, (0.0, 0.0, 0.0), yaw)
+        self.airframe = SimAirframe(params or SimDynamicsConfig(), rng, (0.0, 0.0, 0.0), yaw)
         self.move_bias_mps2 = move_bias_mps2
         self._setpoint = HOVER
         # Airborne and hovering: the hover setpoint already through the dead time.
@@ -273,7 +274,9 @@ def run(
         seed: seeds the noise, the jitter and the airframes' drift and noise
             (slave ``k`` draws from ``numpy.random.default_rng([seed, k])``, as
             the simulator's drone ``k`` does).
-        dynamics: the airframes' parameters (default: the simulator's).
+        dynamics: the airframes' parameters (default: the simulator's). The
+            law assumes the default :class:`~shared.airframe.Airframe` whatever
+            they are, so changing its fields here is a model error.
         move_bias_mps2: a world-frame acceleration added while moving (not in
             the simulator: a model error to test against).
 
@@ -285,7 +288,7 @@ def run(
     rng = random.Random(seed)
     slaves: list[Slave] = []
     for k, (spec, (pos, yaw)) in enumerate(zip(specs, starts, strict=True)):
-        tracker = FormationTracker(spec, control, "+y", law=laws[k] if laws else None)
+        tracker = FormationTracker(spec, control, Airframe(), "+y", law=laws[k] if laws else None)
         plant = SimPlant(pos, yaw, dynamics, np.random.default_rng([seed, k]), move_bias_mps2)
         slaves.append(Slave(plant, tracker, None if k == 0 else k - 1))
     frame_dt = 1.0 / mocap_hz

@@ -21,6 +21,7 @@ from pydantic import (
     model_validator,
 )
 
+from shared.airframe import Airframe
 from shared.config_file import load_model
 from shared.keys import DEFAULT_PREFIX
 from shared.models.base import BodyId
@@ -262,42 +263,17 @@ class MocapSection(Section):
 
 
 # --------------------------------------------------------------------------- simulator
-# The `sim:` section: parameters of `wingman sim` only. Nothing else reads it.
+# The `sim:` section: parameters of `wingman sim`. The one exception: the airframe
+# fields of a drone's dynamics are what its controller assumes too (Fleet.airframe).
 
 
-class SimDynamicsConfig(Section):
-    """The simulated airframe (``services/sim/dynamics.py``).
-
-    Defaults follow the model tum_ardrone identified on real AR.Drones (see
-    ``docs/protocol.md``, "Simulator").
+class SimDynamicsConfig(Airframe, Section):
+    """The simulated airframe (``services/sim/dynamics.py``): the drone's
+    :class:`~shared.airframe.Airframe`, which the controller's law and guards
+    assume as well (:meth:`Fleet.airframe`), plus what only the simulator models
+    (drift, noise, the firmware's take-off and landing).
     """
 
-    dead_time_ms: float = Field(
-        default=100.0, ge=0, le=1000, description="delay from command to airframe, ms"
-    )
-    euler_angle_max_rad: float = Field(
-        default=0.21,
-        gt=0,
-        le=0.52,
-        description="tilt at PCMD roll/pitch = 1, rad (the drone's control:euler_angle_max)",
-    )
-    tilt_tau_s: float = Field(default=0.14, gt=0, description="first-order lag of the tilt, s")
-    drag_tau_s: float = Field(
-        default=1.72, gt=0, description="horizontal drag: acceleration -v / drag_tau_s, s"
-    )
-    vz_max_m_s: float = Field(
-        default=0.7, gt=0, description="climb rate at gaz = 1, m/s (control:control_vz_max)"
-    )
-    vz_tau_s: float = Field(default=0.7, gt=0, description="first-order lag of the climb rate, s")
-    yaw_rate_max_deg_s: float = Field(
-        default=100.0, gt=0, description="yaw rate at PCMD yaw = 1, deg/s (control:control_yaw)"
-    )
-    yaw_tau_s: float = Field(default=0.05, gt=0, description="first-order lag of the yaw rate, s")
-    hover_brake_tau_s: float = Field(
-        default=0.5,
-        gt=0,
-        description="hover mode brakes to the drift bias with this time constant, s",
-    )
     drift_bias_m_s: float = Field(
         default=0.03, ge=0, description="hover drift: each horizontal axis uniform in +-this, m/s"
     )
@@ -317,7 +293,6 @@ class SimDynamicsConfig(Section):
     takeoff_altitude_m: float = Field(default=1.0, gt=0, description="take-off ends here, m")
     takeoff_climb_m_s: float = Field(default=0.7, gt=0, description="climb rate of take-off, m/s")
     landing_speed_m_s: float = Field(default=0.5, gt=0, description="sink rate of landing, m/s")
-    gravity_m_s2: float = Field(default=9.81, gt=0, description="m/s^2")
 
 
 class SimFirmwareConfig(Section):
@@ -433,6 +408,14 @@ class Fleet(Section):
                 return d
         known = ", ".join(d.id for d in self.drones) or "none"
         raise KeyError(f"no drone '{ident}' in the fleet file (known: {known})")
+
+    def airframe(self, ident: str) -> Airframe:
+        """Drone ``ident``'s airframe: the one the simulator flies for it (``sim.drone.dynamics``
+        with its ``sim.overrides``), and so the one its controller's law and guards assume.
+        KeyError names the known drones.
+        """
+        dynamics = self.sim.for_drone(self.drone(ident).id).dynamics
+        return Airframe(**dynamics.model_dump(include=set(Airframe.model_fields)))
 
     def body_ids(self) -> list[str]:
         """Every tracked body: drones first, then the others."""

@@ -19,13 +19,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
 
+from shared.airframe import Airframe
+
 FloatArray = npt.NDArray[np.float64]
-G = 9.81
 
 
 @dataclass(frozen=True)
@@ -33,29 +34,34 @@ class GuardModel:
     """What the guards assume about the drone's motion.
 
     Attributes:
-        tilt_per_unit_rad: rad of tilt per unit of ``u_x``, ``u_y``.
-        vz_per_unit_mps: m/s of climb per unit of ``u_z``.
-        reaction_s: s, dead time plus one control period: how long the
-            command acts before a hover could take over.
+        airframe: the drone's response to a command (tilt and climb per unit,
+            dead time, g), the same the law assumes.
+        control_period_s: s, the time between two commands.
         brake_mps2: m/s², the deceleration of the drone's hover brake.
         fence_margin_m: m, the fence is kept this far inside the box, for the
             hover's own drift and the model's error.
     """
 
-    tilt_per_unit_rad: float = 0.21
-    vz_per_unit_mps: float = 0.7
-    reaction_s: float = 0.15
+    airframe: Airframe = field(default_factory=Airframe)
+    control_period_s: float = 0.05
     brake_mps2: float = 1.5
     fence_margin_m: float = 0.05
+
+    @property
+    def reaction_s(self) -> float:
+        """s, dead time plus one control period: how long the command acts before a
+        hover could take over."""
+        return self.airframe.dead_time_s + self.control_period_s
 
 
 def command_world(u: npt.ArrayLike, yaw: float, model: GuardModel) -> tuple[FloatArray, float]:
     """The command's horizontal acceleration (m/s², world) and climb rate (m/s)."""
     ux, uy, uz, _ = (float(x) for x in np.asarray(u, dtype=np.float64))
-    abx = G * math.tan(ux * model.tilt_per_unit_rad)
-    aby = G * math.tan(uy * model.tilt_per_unit_rad)
+    air = model.airframe
+    abx = air.gravity_m_s2 * math.tan(ux * air.euler_angle_max_rad)
+    aby = air.gravity_m_s2 * math.tan(uy * air.euler_angle_max_rad)
     c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([c * abx - s * aby, s * abx + c * aby]), uz * model.vz_per_unit_mps
+    return np.array([c * abx - s * aby, s * abx + c * aby]), uz * air.vz_max_m_s
 
 
 def separation_conflict(
@@ -130,13 +136,14 @@ def geofence_breach(
     p = np.asarray(position, dtype=np.float64)
     v = np.asarray(velocity, dtype=np.float64).copy()
     a_xy, climb = command_world(u, yaw, model)
+    t = model.reaction_s
     v_next = v.copy()
-    v_next[:2] += a_xy * model.reaction_s
+    v_next[:2] += a_xy * t
     v_next[2] = climb
-    stop = p + v * model.reaction_s
-    stop[:2] += 0.5 * a_xy * model.reaction_s**2
+    stop = p + v * t
+    stop[:2] += 0.5 * a_xy * t**2
     stop[:2] += v_next[:2] * np.abs(v_next[:2]) / (2.0 * model.brake_mps2)
-    stop[2] += v_next[2] * model.reaction_s
+    stop[2] += v_next[2] * t
     lo = np.asarray(box_min, dtype=np.float64) + model.fence_margin_m
     hi = np.asarray(box_max, dtype=np.float64) - model.fence_margin_m
     for i, axis in enumerate("xyz"):

@@ -108,6 +108,7 @@ class Controller:
         self.bus = bus
         self.fleet = fleet
         self.config = fleet.drone(drone)
+        self.airframe = fleet.airframe(drone)
         self.id = self.config.id
         self.control = fleet.control
         self._clock = clock_ns
@@ -122,7 +123,7 @@ class Controller:
             stale_after_ns=int(c.stale_after_ms * 1e6), land_after_ns=int(c.land_after_s * 1e9)
         )
         self._pacer = Pacer(c.control_rate_hz)
-        self._guard = GuardModel(reaction_s=0.1 + 1.0 / c.control_rate_hz)
+        self._guard = GuardModel(self.airframe, control_period_s=1.0 / c.control_rate_hz)
         self.assignments = AssignmentStore(self.id, on_change=self._assignment_changed)
 
         self._poses: dict[str, tuple[BodyPose, int]] = {}
@@ -256,7 +257,9 @@ class Controller:
             self._master = None
             return
         master = current.spec.master
-        self._tracker = FormationTracker(current.spec, self.control, self.config.segment_axis)
+        self._tracker = FormationTracker(
+            current.spec, self.control, self.airframe, self.config.segment_axis
+        )
         self._master = PoseWatch(master, now)
         stored = self._poses.get(master)
         if stored is not None:

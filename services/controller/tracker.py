@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from shared.airframe import Airframe
 from shared.fleet import ControlConfig
 from shared.geometry import (
     MIN_SEGMENT_XY_M,
@@ -43,13 +44,14 @@ def tolerance_of(spec: FormationSpec) -> Tolerance:
     return Tolerance(position_m=spec.position_tolerance_m, yaw_rad=spec.yaw_tolerance_rad)
 
 
-def make_law(spec: FormationSpec, control: ControlConfig) -> ControlLaw:
-    """A fresh law instance for ``spec``: 'paper' (Eq. 8, latched) or 'default'."""
+def make_law(spec: FormationSpec, control: ControlConfig, airframe: Airframe) -> ControlLaw:
+    """A fresh law instance for ``spec``: 'paper' (Eq. 8, latched) or 'default' (which
+    predicts with ``airframe``)."""
     tol = tolerance_of(spec)
     if spec.law == "paper":
         g = control.paper_gains
         return LatchedPaperLaw(PaperGains(kx=g.kx, ky=g.ky, kz=g.kz, kyaw=g.kyaw), tol)
-    return DefaultLaw(DefaultParams(tolerance=tol))
+    return DefaultLaw(DefaultParams(airframe=airframe, tolerance=tol))
 
 
 class _AngleRate:
@@ -97,6 +99,7 @@ class FormationTracker:
     Args:
         spec: the formation.
         control: the fleet's control defaults (paper gains).
+        airframe: the slave's airframe (``Fleet.airframe``), for the default law.
         segment_axis: the slave's body axis along q1 -> q2.
         law: a law instance to use instead of the spec's (for tuning).
     """
@@ -105,6 +108,7 @@ class FormationTracker:
         self,
         spec: FormationSpec,
         control: ControlConfig,
+        airframe: Airframe,
         segment_axis: SegmentAxis = "+y",
         law: ControlLaw | None = None,
     ) -> None:
@@ -112,7 +116,7 @@ class FormationTracker:
         self.shape = spec.geometry
         self.tolerance = tolerance_of(spec)
         self.segment_axis = segment_axis
-        self.law = law if law is not None else make_law(spec, control)
+        self.law = law if law is not None else make_law(spec, control, airframe)
         self._own = VelocityEstimator()
         self._master_mid = VelocityEstimator()
         self._heading = _AngleRate()

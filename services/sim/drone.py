@@ -37,7 +37,7 @@ from enum import Enum
 
 import numpy as np
 
-from services.sim.dynamics import OFF, Airframe, Setpoint
+from services.sim.dynamics import OFF, Setpoint, SimAirframe
 from shared.ardrone import (
     Comwdg,
     Config,
@@ -138,7 +138,7 @@ class SimDrone:
         self.at_port = drone.at_port
         self.navdata_port = drone.navdata_port
         self.firmware = params.firmware
-        self.airframe = Airframe(
+        self.airframe = SimAirframe(
             params.dynamics, rng, tuple(drone.start.position), math.radians(drone.start.yaw_deg)
         )
         self.stats = FirmwareStats()

@@ -1,11 +1,12 @@
 """The simulated AR.Drone airframe: pure, stepped with an explicit ``dt``.
 
-No clock and no I/O: :meth:`Airframe.step` advances the state by ``dt``
+No clock and no I/O: :meth:`SimAirframe.step` advances the state by ``dt``
 seconds under a :class:`Setpoint`, drawing noise from the numpy ``Generator``
 it was given, so a seed and a sequence of steps make a run repeatable.
 
 The model is the one tum_ardrone identified on real AR.Drones, as first-order
-lags (``docs/protocol.md``, "Simulator"):
+lags (``docs/protocol.md``, "Simulator"); the airframe numbers are the
+drone's :class:`~shared.airframe.Airframe`, which its controller assumes too:
 
 * the whole setpoint reaches the airframe ``dead_time_ms`` late;
 * tilt reference = PCMD roll/pitch x ``euler_angle_max_rad``, reached with lag
@@ -40,7 +41,7 @@ import numpy as np
 
 from shared.fleet import SimDynamicsConfig
 
-__all__ = ["Airframe", "AirframeState", "Setpoint", "quaternion_from_euler"]
+__all__ = ["AirframeState", "Setpoint", "SimAirframe", "quaternion_from_euler"]
 
 _EPS = 1e-9
 #: Below this height above its floor, the airframe is on the ground, m.
@@ -125,7 +126,7 @@ def _wrap(angle: float) -> float:
     return math.remainder(angle, math.tau)
 
 
-class Airframe:
+class SimAirframe:
     """One simulated AR.Drone body.
 
     Args:
@@ -189,7 +190,7 @@ class Airframe:
         """Queue ``setpoint`` at the current time; return the one due now."""
         now = self.state.t
         self._queue.append((now, setpoint))
-        due = now - self.params.dead_time_ms / 1000.0 + _EPS
+        due = now - self.params.dead_time_s + _EPS
         while len(self._queue) >= 2 and self._queue[1][0] <= due:
             self._queue.popleft()
         if self._queue[0][0] <= due:
@@ -242,7 +243,7 @@ class Airframe:
             if sp.progressive:
                 roll_ref = sp.roll * p.euler_angle_max_rad
                 pitch_ref = -sp.pitch * p.euler_angle_max_rad
-                yaw_rate_ref = -sp.yaw * math.radians(p.yaw_rate_max_deg_s)
+                yaw_rate_ref = -sp.yaw * p.yaw_rate_max_rad_s
                 vz_ref = sp.gaz * p.vz_max_m_s
             else:
                 roll_ref, pitch_ref = self._hover_tilt()

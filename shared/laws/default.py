@@ -2,12 +2,14 @@ r"""The ``default`` law: a model-based tracker for the AR.Drone under mocap.
 
 The paper's Eq. 8 is a proportional law. On an AR.Drone it is slow (the
 paper's trials took 4-6 s) and cannot follow a moving master without a
-standing error, because three things in the plant defeat it:
+standing error, because three things in the plant (the drone's
+:class:`~shared.airframe.Airframe`) defeat it:
 
-1. **dead time** - a command takes effect about 100 ms after it is sent;
-2. **tilt, not velocity** - ``u_x``, ``u_y`` ask for a tilt (0.21 rad per
-   unit, reached with a 0.14 s lag); the tilt accelerates the drone, and air
-   drag (``v / 1.72 s``) is the only thing that slows it;
+1. **dead time** - a command takes effect ``dead_time_ms`` after it is sent;
+2. **tilt, not velocity** - ``u_x``, ``u_y`` ask for a tilt
+   (``euler_angle_max_rad`` per unit, reached with a ``tilt_tau_s`` lag); the
+   tilt accelerates the drone, and air drag (``v / drag_tau_s``) is the only
+   thing that slows it;
 3. **drift on small commands** - near the goal the commands are small and
    the drone's own biases dominate.
 
@@ -15,7 +17,7 @@ This law answers each in turn. Every step it
 
 * **predicts** (a Smith-style predictor) where the slave will be when this
   step's command takes effect: it replays the commands already in flight
-  through the plant model (tilt lag, drag, vertical and yaw lags) from the
+  through the airframe model (tilt lag, drag, vertical and yaw lags) from the
   measured state, the measured velocity corrected by the estimator's lag;
 * runs a **cascade** on that predicted state, in the world frame:
   position error -> desired velocity (proportional near the goal, a
@@ -54,41 +56,14 @@ from functools import lru_cache
 import numpy as np
 import numpy.typing as npt
 
+from shared.airframe import Airframe
 from shared.errors import GeometryError
 from shared.geometry import FormationError
 from shared.laws.paper import Tolerance
 
 FloatArray = npt.NDArray[np.float64]
-G = 9.81
 _MODEL_STEP_S = 0.04
 """s, the step of the model's replay (its lags are discretised exactly)."""
-
-
-@dataclass(frozen=True)
-class PlantModel:
-    """What the law assumes about the drone (the simulator's identified model).
-
-    Attributes:
-        dead_time_s: s, from sending a command to its effect.
-        tilt_per_unit_rad: rad of tilt asked per unit of ``u_x``/``u_y``.
-        tilt_tau_s: s, lag of the tilt.
-        drag_tau_s: s, horizontal drag time constant (``a = g tan(tilt) - v/τ``).
-        vz_per_unit_mps: m/s of climb asked per unit of ``u_z``.
-        vz_tau_s: s, lag of the vertical speed.
-        yaw_rate_per_unit_rps: rad/s of yaw rate asked per unit of ``u_yaw``.
-        yaw_tau_s: s, lag of the yaw rate.
-        hover_brake_tau_s: s, time constant of the drone's own hover brake.
-    """
-
-    dead_time_s: float = 0.10
-    tilt_per_unit_rad: float = 0.21
-    tilt_tau_s: float = 0.14
-    drag_tau_s: float = 1.72
-    vz_per_unit_mps: float = 0.7
-    vz_tau_s: float = 0.7
-    yaw_rate_per_unit_rps: float = math.radians(100.0)
-    yaw_tau_s: float = 0.05
-    hover_brake_tau_s: float = 0.5
 
 
 @dataclass(frozen=True)
@@ -96,7 +71,7 @@ class DefaultParams:
     """Gains and limits of :class:`DefaultLaw` (tuned on the simulator's model).
 
     Attributes:
-        model: the plant the predictor replays.
+        airframe: the plant the predictor replays (the drone's, from the fleet file).
         tolerance: Δ and δ, the permissible errors.
         velocity_lag_s: s, lag of the slave's velocity estimate (half its window).
         kp: 1/s, desired speed per m of position error near the goal.
@@ -126,7 +101,7 @@ class DefaultParams:
             this (a goal turning round is slow, not still).
     """
 
-    model: PlantModel = field(default_factory=PlantModel)
+    airframe: Airframe = field(default_factory=Airframe)
     tolerance: Tolerance = field(default_factory=Tolerance)
     velocity_lag_s: float = 0.05
     kp: float = 2.2
@@ -154,7 +129,7 @@ class DefaultParams:
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if isinstance(value, PlantModel | Tolerance):
+            if isinstance(value, Airframe | Tolerance):
                 continue
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise GeometryError(f"{f.name} must be a number, got {value!r}")
@@ -254,9 +229,9 @@ class DefaultLaw:
 
         This runs several times per control step, so it works on local floats.
         """
-        m = self.params.model
-        tilt_unit, vz_unit = m.tilt_per_unit_rad, m.vz_per_unit_mps
-        rate_unit = m.yaw_rate_per_unit_rps
+        m = self.params.airframe
+        tilt_unit, vz_unit, g = m.euler_angle_max_rad, m.vz_max_m_s, m.gravity_m_s2
+        rate_unit = m.yaw_rate_max_rad_s
         drag, tilt_tau, yaw_tau, vz_tau = m.drag_tau_s, m.tilt_tau_s, m.yaw_tau_s, m.vz_tau_s
         # The hover's references: the drone's own brake decays the velocity with
         # hover_brake_tau_s; the tilt that does it is a = k·v, in the body frame.
@@ -279,8 +254,8 @@ class DefaultLaw:
             if cmd.hover:
                 ax, ay = brake_k * vx, brake_k * vy
                 c, sn = cos(yaw), sin(yaw)
-                pitch_ref = min(tilt_unit, max(-tilt_unit, atan((c * ax + sn * ay) / G)))
-                roll_ref = min(tilt_unit, max(-tilt_unit, atan((-sn * ax + c * ay) / G)))
+                pitch_ref = min(tilt_unit, max(-tilt_unit, atan((c * ax + sn * ay) / g)))
+                roll_ref = min(tilt_unit, max(-tilt_unit, atan((-sn * ax + c * ay) / g)))
                 vz_ref = rate_ref = 0.0
             else:
                 u = cmd.u
@@ -293,7 +268,7 @@ class DefaultLaw:
             if move:
                 vz += (vz_ref - vz) * _decay(h, vz_tau)
                 c, sn = cos(yaw), sin(yaw)
-                abx, aby = G * tan(pitch), G * tan(roll)
+                abx, aby = g * tan(pitch), g * tan(roll)
                 vx += (c * abx - sn * aby - vx / drag) * h
                 vy += (sn * abx + c * aby - vy / drag) * h
                 dx += vx * h
@@ -342,7 +317,8 @@ class DefaultLaw:
             GeometryError: non-finite input.
         """
         p = self.params
-        m = p.model
+        m = p.airframe
+        g = m.gravity_m_s2
         tx, ty, tz = _finite3(error.translation, "translation T")
         vmx, vmy, vmz = _finite3(slave_velocity_world, "slave velocity")
         gx, gy, gz = _finite3(goal_velocity_world, "goal velocity")
@@ -378,7 +354,7 @@ class DefaultLaw:
 
         # 2. Correct the velocity estimate for its lag with the modelled acceleration.
         c, sn = math.cos(psi), math.sin(psi)
-        abx, aby = G * math.tan(self._pitch), G * math.tan(self._roll)
+        abx, aby = g * math.tan(self._pitch), g * math.tan(self._roll)
         ax = c * abx - sn * aby - vmx / m.drag_tau_s
         ay = sn * abx + c * aby - vmy / m.drag_tau_s
         lag = p.velocity_lag_s
@@ -443,26 +419,26 @@ class DefaultLaw:
         ff = p.accel_ff * slope * closing
         adx = agx + p.kv * (vdx - pred.vx) - ff * dx + pred.vx / m.drag_tau_s
         ady = agy + p.kv * (vdy - pred.vy) - ff * dy + pred.vy / m.drag_tau_s
-        a_max = G * math.tan(m.tilt_per_unit_rad)
+        a_max = g * math.tan(m.euler_angle_max_rad)
         a_norm = math.hypot(adx, ady)
         if a_norm > a_max:
             adx, ady = adx * a_max / a_norm, ady * a_max / a_norm
         cy, sy = math.cos(pred.yaw), math.sin(pred.yaw)
-        pitch_des = math.atan((cy * adx + sy * ady) / G)
-        roll_des = math.atan((-sy * adx + cy * ady) / G)
+        pitch_des = math.atan((cy * adx + sy * ady) / g)
+        roll_des = math.atan((-sy * adx + cy * ady) / g)
         pitch_ref = pred.pitch + p.tilt_lead * (pitch_des - pred.pitch)
         roll_ref = pred.roll + p.tilt_lead * (roll_des - pred.roll)
-        ux = _clip(pitch_ref / m.tilt_per_unit_rad)
-        uy = _clip(roll_ref / m.tilt_per_unit_rad)
+        ux = _clip(pitch_ref / m.euler_angle_max_rad)
+        uy = _clip(roll_ref / m.euler_angle_max_rad)
 
         # 6. Vertical: invert the climb-rate lag with the predicted vertical speed.
         vz_des = gz + _clip(p.kz * ez, p.vz_max_mps) + p.ki * iz
         vz_ref = pred.vz + m.vz_tau_s * p.kvz * (vz_des - pred.vz)
-        uz = _clip(vz_ref / m.vz_per_unit_mps)
+        uz = _clip(vz_ref / m.vz_max_m_s)
 
         # 7. Yaw: proportional on the predicted θ, rate-limited, with the turn feed-forward.
         rate_des = _clip(p.k_yaw * theta_p, p.yaw_rate_max_rps) + w_goal
-        uyaw = _clip(rate_des / m.yaw_rate_per_unit_rps)
+        uyaw = _clip(rate_des / m.yaw_rate_max_rad_s)
 
         self._send(False, (ux, uy, uz, uyaw), h)
         return _frozen_u(ux, uy, uz, uyaw), False

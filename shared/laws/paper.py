@@ -46,11 +46,11 @@ def _non_negative(value: object, name: str) -> float:
 class PaperGains:
     """Proportional gains of Eq. 8 (the paper's κ), normalised command per unit error.
 
-    The defaults suit an AR.Drone 2.0 with typical indoor limits (about 12°
-    maximum tilt, 0.7 m/s maximum climb, 100°/s maximum yaw rate; they are the
-    drone's ``control:euler_angle_max``, ``control_vz_max`` and ``control_yaw``
-    settings, so re-tune if those change), commanded every 1/6 s as in the
-    paper:
+    The defaults suit an AR.Drone 2.0 with typical indoor limits (the default
+    :class:`~shared.airframe.Airframe`'s maximum tilt, climb and yaw rate; they
+    are the drone's ``control:euler_angle_max``, ``control_vz_max`` and
+    ``control_yaw`` settings, so re-tune if those change), commanded every 1/6 s
+    as in the paper:
 
     * ``kx = ky = 0.5`` per m: full tilt only from 2 m away (the paper's
       trials start 1-2 m off), half tilt at 1 m, and 0.05 at the 0.1 m band,
@@ -58,8 +58,8 @@ class PaperGains:
       airframe's drag rather than as a velocity, so the lateral gains are kept
       soft to avoid overshoot.
     * ``kz = 0.8`` per m: the climb channel is a well-damped velocity loop in
-      the firmware, so it can be stiffer; 1 m of altitude error asks for
-      0.8 × 0.7 ≈ 0.56 m/s, a time constant of about 1.8 s.
+      the firmware, so it can be stiffer; 1 m of altitude error asks for 0.8
+      of the maximum climb, a time constant of about 1.8 s.
     * ``kyaw = 1.0`` per rad: full yaw rate from 1 rad (57°) of error, so the
       yaw loop crosses over near 1.75 rad/s; with 1/6 s updates and Wi-Fi
       latency that leaves a comfortable phase margin. The paper reports its

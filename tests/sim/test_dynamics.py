@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from services.sim.dynamics import OFF, Airframe, Setpoint, quaternion_from_euler
+from services.sim.dynamics import OFF, Setpoint, SimAirframe, quaternion_from_euler
 from shared.fleet import SimDynamicsConfig
 
 DT = 0.005
@@ -19,9 +19,11 @@ def quiet(**changes: float) -> SimDynamicsConfig:
     return SimDynamicsConfig(**{"velocity_noise_m_s": 0.0, "drift_bias_m_s": 0.0, **changes})
 
 
-def airborne(params: SimDynamicsConfig | None = None, yaw: float = 0.0, seed: int = 0) -> Airframe:
+def airborne(
+    params: SimDynamicsConfig | None = None, yaw: float = 0.0, seed: int = 0
+) -> SimAirframe:
     """An airframe hovering at 1 m, the hover setpoint already through the dead time."""
-    air = Airframe(params or quiet(), np.random.default_rng(seed), (0.0, 0.0, 0.0), yaw)
+    air = SimAirframe(params or quiet(), np.random.default_rng(seed), (0.0, 0.0, 0.0), yaw)
     air.state.position = (0.0, 0.0, 1.0)
     while air.applied != HOVER:
         air.step(DT, HOVER)
@@ -29,7 +31,7 @@ def airborne(params: SimDynamicsConfig | None = None, yaw: float = 0.0, seed: in
     return air
 
 
-def run(air: Airframe, setpoint: Setpoint, seconds: float) -> None:
+def run(air: SimAirframe, setpoint: Setpoint, seconds: float) -> None:
     for _ in range(round(seconds / DT)):
         air.step(DT, setpoint)
 
@@ -39,7 +41,7 @@ def fly(roll: float = 0.0, pitch: float = 0.0, gaz: float = 0.0, yaw: float = 0.
 
 
 def test_landed_with_motors_off_nothing_moves() -> None:
-    air = Airframe(SimDynamicsConfig(), np.random.default_rng(1), (1.0, 2.0, 0.0), 0.3)
+    air = SimAirframe(SimDynamicsConfig(), np.random.default_rng(1), (1.0, 2.0, 0.0), 0.3)
     run(air, OFF, 2.0)
     assert air.state.position == (1.0, 2.0, 0.0)
     assert air.state.velocity == (0.0, 0.0, 0.0)
@@ -156,7 +158,7 @@ def test_motors_cut_in_the_air_it_falls_to_its_floor() -> None:
 
 
 def test_climb_setpoint_lifts_off_and_sinks_back() -> None:
-    air = Airframe(quiet(), np.random.default_rng(0), (0.0, 0.0, 0.5), 0.0)
+    air = SimAirframe(quiet(), np.random.default_rng(0), (0.0, 0.0, 0.5), 0.0)
     run(air, Setpoint(motors=True, climb_m_s=0.5), 2.1)
     assert air.altitude == pytest.approx(0.9, abs=0.1)
     assert air.ground_z == 0.5

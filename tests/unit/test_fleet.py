@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from shared.airframe import Airframe
 from shared.errors import ConfigError
 from shared.fleet import DEFAULT_FLEET_PATH, load_fleet
 
@@ -73,3 +74,27 @@ def test_missing_file_is_a_config_error(tmp_path: Path) -> None:
 def test_unknown_drone_names_the_known_ones() -> None:
     with pytest.raises(KeyError, match="known: d1, d2, d3"):
         load_fleet(DEFAULT_FLEET_PATH).drone("d9")
+
+
+def test_a_drones_airframe_is_the_one_the_simulator_flies(tmp_path: Path) -> None:
+    fleet = load_fleet(
+        write(
+            tmp_path,
+            "drones:\n"
+            "  - {id: d1, address: 127.0.1.1}\n"
+            "  - {id: d2, address: 127.0.1.2}\n"
+            "sim:\n"
+            "  drone: {dynamics: {drag_tau_s: 2.0, velocity_noise_m_s: 0.0}}\n"
+            "  overrides: {d2: {dynamics: {euler_angle_max_rad: 0.25, dead_time_ms: 130}}}\n",
+        )
+    )
+    assert fleet.airframe("d1") == Airframe(drag_tau_s=2.0)
+    assert fleet.airframe("d2") == Airframe(
+        drag_tau_s=2.0, euler_angle_max_rad=0.25, dead_time_ms=130.0
+    )
+    for ident in ("d1", "d2"):
+        sim = fleet.sim.for_drone(ident).dynamics
+        assert all(getattr(sim, f) == v for f, v in fleet.airframe(ident).model_dump().items())
+    assert load_fleet(DEFAULT_FLEET_PATH).airframe("d3") == Airframe()
+    with pytest.raises(KeyError, match="known: d1, d2"):
+        fleet.airframe("d9")

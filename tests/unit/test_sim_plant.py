@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from bench.offline import SimPlant
-from services.sim.dynamics import Airframe
+from services.sim.dynamics import SimAirframe
 from shared.ardrone import float_to_int32, int32_to_float
 from shared.fleet import SimDynamicsConfig
 
@@ -21,7 +21,7 @@ def plant(yaw: float = 0.0, params: SimDynamicsConfig = QUIET, seed: int = 0) ->
 
 def test_it_is_the_simulators_airframe_airborne_and_at_rest() -> None:
     p = plant(yaw=0.4)
-    assert isinstance(p.airframe, Airframe)
+    assert isinstance(p.airframe, SimAirframe)
     assert p.state.position == (1.0, 2.0, 1.0) and p.state.velocity == (0.0, 0.0, 0.0)
     assert p.state.yaw == pytest.approx(0.4) and p.hovering
     p.step(2.0)  # hovering: it stays put (no drift, no noise)
