@@ -82,9 +82,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     # Every role's modules are imported by now: move the start-up heap (pydantic's
     # schemas, numpy, zenoh, ...) out of the collector's sight, so that a collection
-    # in the middle of a frame walks only the objects made since. Measured in the
-    # latency benchmark's controller and gateway: a generation-1 collection every
-    # few seconds took 1.5-2.7 ms without this, and none did with it.
+    # in the middle of a frame walks only the objects made since (docs/benchmarks.md).
     gc.collect()
     gc.freeze()
     try:

@@ -1,4 +1,4 @@
-r"""Formation geometry: the paper's Eqs. 1-6, generalised.
+"""Formation geometry: the paper's Eqs. 1-6, generalised.
 
 Everything here is pure: numpy arrays and floats in, numbers out. Degenerate or
 non-finite input raises :class:`~shared.errors.GeometryError`; no function
@@ -17,58 +17,8 @@ Conventions
   O may be anywhere, not only at the world origin.
 * Only the xy projection of a segment gives directions; z gives altitude.
 
-Sketch (xy plane, side "left", L_q = L_p, slave segment along body +y)::
-
-    world y
-      ^               q1
-      |                 \              slave q1 -> q2, turned clockwise from d,
-      |                  o qm          so θ > 0: the slave must yaw CCW
-      |                  |\
-      |                T |  q2
-      |                  v
-      |      p1 o--------o--------o p2     goal p1 -> p2, parallel to d
-      |         |        pm       |
-      |       L |        ^ n      | L      n = (-sin ω, cos ω): left normal
-      |         |        |        |
-      |       O o--------+--------o p      master O -> p,  d = unit(p - O)
-      |                   --> d            ω = atan2(d_y, d_x), full circle
-      +----------------------------------------> world x
-
-    Slave at the goal, segment_axis "+y":   x_b = -n (nose faces the master)
-                                             y_b = d  (along q1 -> q2)
-                                             z_b = up
-    θ   : CCW angle that turns the slave's direction q1 -> q2 onto d.
-    ψ   : slave yaw = angle(q1 -> q2) - angle of the segment's body axis.
-    T_b : T with its xy part rotated by -ψ (world -> body FLU), z unchanged.
-
-The goal
---------
-With s = +1 for side "left" and -1 for "right", the goal midpoint is
-``pm = O + (L_p/2)·d + s·L·n`` and the goal points are ``pm ∓ (L_q/2)·d``;
-their z is the master's mean z plus ``altitude_offset_m``. For L_q = L_p and the
-left side this is exactly the paper's Eqs. 1-2 (p1 = O + L·n, p2 = p1 + L_p·d).
-O, p, p2, p1 then form a rectangle (a square when L = L_p), and for L_q ≠ L_p
-an isosceles trapezoid whose symmetry axis is the perpendicular bisector of the
-master's configured span. L_p is the configured span: the measured |p - O|
-only gives the direction d.
-
-Why not the paper's Eq. 5
--------------------------
-The paper computes the body-frame translation as
-``α = tan⁻¹(T_x/T_y) - θ + ω``, ``U_x = |T| cos α``, ``U_y = -|T| sin α``
-(Eqs. 5-6). With y_b to the left, Eq. 6 needs α to be the *clockwise* angle
-from x_b to T, i.e. α = ψ - φ with φ = atan2(T_y, T_x). Reading tan⁻¹(T_x/T_y)
-as the four-quadrant bearing atan2(T_x, T_y) = π/2 - φ, and θ as the CCW angle
-from the slave's direction to d (so the slave's direction is ω - θ), Eq. 5 is
-α = ψ - φ only if ψ = ω - θ + π/2: the slave's segment must lie along its body
--y axis, so that at the goal the nose points *away* from the master. Under the
-paper's own stated set-up (x_b faces the pointer, i.e. segment along +y) the
-same formula yields α = ψ - φ + π and commands the slave straight away from its
-goal; with the opposite sign of θ it is not even a rigid rotation; and the
-two-quadrant tan⁻¹(T_x/T_y) loses the quadrant and is undefined at T_y = 0.
-The formula therefore fits one unstated combination of sign conventions only.
-We instead derive the body translation from first principles as T rotated by
--ψ, which holds for any segment axis, any side and any heading.
+The sketch, the goal's construction and why the body-frame translation is
+T rotated by -ψ rather than the paper's Eq. 5: ``docs/geometry.md``.
 """
 
 from __future__ import annotations
@@ -422,9 +372,9 @@ def segment_from_pose_floats(
 ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
     """:func:`segment_from_pose` on plain floats and without its checks, for hot paths.
 
-    About 25 times faster than the array version, which matters to mocap
-    ingestion (every body of every frame). The caller vouches for the input:
-    finite floats, ``span_m`` positive, ``axis`` one of :data:`SegmentAxis`.
+    Mocap ingestion calls it for every body of every frame (its cost:
+    ``docs/benchmarks.md``). The caller vouches for the input: finite floats,
+    ``span_m`` positive, ``axis`` one of :data:`SegmentAxis`.
 
     Returns:
         The first and the second point, m, world ENU, as ``(x, y, z)`` tuples.
@@ -470,8 +420,8 @@ def yaw_from_quaternion(q: npt.ArrayLike) -> float:
 def yaw_from_quaternion_floats(x: float, y: float, z: float, w: float) -> float:
     """:func:`yaw_from_quaternion` on plain floats and without its checks, for hot paths.
 
-    About 25 times faster than the array version, which matters to mocap
-    ingestion (every body of every frame). The caller vouches for the input:
+    Mocap ingestion calls it for every body of every frame (its cost:
+    ``docs/benchmarks.md``). The caller vouches for the input:
     a finite unit quaternion ``(x, y, z, w)``. Where the body x axis is
     vertical the yaw is undefined, and the value returned is arbitrary (but
     finite) rather than an error.
@@ -487,4 +437,3 @@ def yaw_from_quaternion_floats(x: float, y: float, z: float, w: float) -> float:
 def _body_x_in_xy(x: float, y: float, z: float, w: float) -> tuple[float, float]:
     """The body x axis in world, projected on xy: the rotation matrix's r00 and r10."""
     return 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z)
-

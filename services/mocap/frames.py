@@ -73,7 +73,7 @@ class _PoseNumbers(TypedDict):
 
 
 #: pydantic-core's serializer for :class:`_PoseNumbers`, the same types as BodyPose's
-#: own fields; knowing them, it is about 10 % faster than the untyped ``to_json``.
+#: own fields (knowing them, it beats the untyped ``to_json``: ``docs/benchmarks.md``).
 _NUMBERS_JSON = TypeAdapter(_PoseNumbers).serializer.to_json
 #: ``,"tracked":…,"quality":…}``: how a BodyPose ends, for each verdict's outcome.
 _TAILS: dict[tuple[bool, str], bytes] = {
@@ -100,9 +100,8 @@ def encode_body_poses(
     tail (``tracked``, ``quality``) is one of six constants, and only the
     numbers go through pydantic-core's serializer, the one the models use (so
     each float is written as the model writes it: shortest text that reads
-    back as the same float). Python's own float text (``repr``, as a
-    ``%r`` template would use) is about four times slower than that serializer
-    for the sixteen floats of a pose.
+    back as the same float), and faster than Python's own float text
+    (``repr``, as a ``%r`` template would use; ``docs/benchmarks.md``).
 
     Every number is finite: the gate lets nothing else through, and a finite
     pose has a finite yaw and segment.

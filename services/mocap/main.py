@@ -100,9 +100,9 @@ def json_publishers(
     The ingestor writes the models' JSON itself (``services/mocap/frames.py``), so
     these put bytes on zenoh publishers declared with the JSON encoding, as
     ``Bus.publisher`` would. That encoding is the publishers' default, so a put
-    does not pass it again (measured about 0.4 µs less a put, and a frame makes
-    one per body and one more); the frame's publish function is its publisher's
-    own bound ``put``, and the pose's calls the body's.
+    does not pass it again (a frame makes one put per body and one more); the
+    frame's publish function is its publisher's own bound ``put``, and the pose's
+    calls the body's.
     """
     session = bus.session
     pose_puts = {
