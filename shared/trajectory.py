@@ -25,7 +25,6 @@ import numpy as np
 from shared.errors import ConfigError
 
 CSV_COLUMNS = ("t", "body", "x", "y", "z", "qx", "qy", "qz", "qw")
-TUM_SUFFIXES = (".tum", ".txt")
 
 
 @dataclass(frozen=True)
@@ -183,11 +182,3 @@ def slerp(q0: np.ndarray, q1: np.ndarray, a: float) -> np.ndarray:
     theta = math.acos(dot)
     s = math.sin(theta)
     return (math.sin((1 - a) * theta) / s) * q0 + (math.sin(a * theta) / s) * q1
-
-
-def tracks(samples: Iterable[PoseSample]) -> dict[str, Track]:
-    """Samples grouped into one track per body."""
-    by_body: dict[str, list[PoseSample]] = {}
-    for s in samples:
-        by_body.setdefault(s.body, []).append(s)
-    return {body: Track(sorted(group, key=lambda s: s.t)) for body, group in by_body.items()}

@@ -40,6 +40,7 @@ from services.controller.guards import GuardModel, geofence_breach, separation_c
 from services.controller.pacing import Pacer
 from services.controller.safety import (
     FRAME_RESTART,
+    MASTER_STATUS_TIMEOUT_NS,
     DroneView,
     PoseWatch,
     SafetyMonitor,
@@ -141,7 +142,6 @@ class Controller:
         self._last_result: TrackResult | None = None
 
         self._cmd_seq = 0
-        self._last_cmd_ns: int | None = None
         self._last_status_ns: int | None = None
         self._last_verdict: Verdict | None = None
         self._pending_change = False
@@ -149,7 +149,6 @@ class Controller:
         #: counters, for logs and tests
         self.geometry_errors = 0
         self.commands_sent = 0
-        self.statuses_sent = 0
 
         self._cmd_pub = bus.publisher(bus.keys.command(self.id))
         self._status_pub = bus.publisher(bus.keys.formation_status(self.id))
@@ -270,7 +269,7 @@ class Controller:
         if self._master_status is None:
             return None
         state, received = self._master_status
-        if now - received > 1_000_000_000:
+        if now - received > MASTER_STATUS_TIMEOUT_NS:
             return None
         return state
 
@@ -411,7 +410,6 @@ class Controller:
         frame_seq: int | None,
     ) -> None:
         self._cmd_seq += 1
-        self._last_cmd_ns = now
         cmd = FlightCommand(
             drone=self.id,
             seq=self._cmd_seq,
@@ -456,4 +454,3 @@ class Controller:
         )
         self._status_pub.put(status)
         self._last_status_ns = now
-        self.statuses_sent += 1
