@@ -12,15 +12,11 @@ holds every chunk before the cut. The mcap Writer closes a chunk by itself only
 when it outgrows ``chunk_size``; :meth:`FlightRecorder.flush_if_due` also closes
 it once ``flush_interval_s`` has passed since the last flush, through the Writer's
 public ``flush()`` (it finishes the open chunk and its message indexes, writes
-them out and flushes the stream; mcap 1.6 has it). Once flushed, the chunk is the
+them out and flushes the stream; mcap 1.5 and later). Once flushed, the chunk is the
 operating system's and survives the process being killed, so a crash loses at
 most the last ``flush_interval_s`` of messages. A background thread then fsyncs
 the file, so that a power cut loses little more, without the writer ever waiting
 on the disk.
-
-An mcap release without ``Writer.flush()`` gets the same from the Writer's own
-chunk-finishing method (``_Writer__finalize_chunk``, the one ``finish()`` calls),
-and the stream is then flushed here.
 
 Rotation: with a split size or duration, the recording is a numbered set of
 complete MCAP files (``run_000.mcap``, ``run_001.mcap``, ...); each part has its
@@ -400,8 +396,7 @@ class FlightRecorder:
             part = self._current()
             if not part.dirty:
                 return
-            _end_chunk(part.writer)
-            part.file.flush()
+            part.writer.flush()  # the chunk, its indexes, and the stream's own flush
             if self._syncer is not None:
                 self._syncer.request(part.file.fileno())
             part.written_to = part.file.tell()
@@ -541,12 +536,3 @@ class _BackgroundSync:
             self._stopping = True
             self._cond.notify()
         self._thread.join()
-
-
-def _end_chunk(writer: Writer) -> None:
-    """Finish the Writer's open chunk now and write everything it buffers out."""
-    flush = getattr(writer, "flush", None)
-    if flush is not None:
-        flush()
-    else:  # mcap < 1.6: the method finish() itself uses to close the last chunk
-        writer._Writer__finalize_chunk()  # type: ignore[attr-defined]

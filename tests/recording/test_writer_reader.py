@@ -10,7 +10,6 @@ from pathlib import Path
 import pytest
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from mcap.writer import Writer
 
 from shared.keys import Keys
 from shared.models import FlightCommand
@@ -165,20 +164,6 @@ def test_the_flush_timer_closes_the_open_chunk(tmp_path: Path) -> None:
     rec.close()
     with Recording(path) as done:
         assert done.complete and len(list(done.messages())) == 5
-
-
-def test_flush_falls_back_on_the_writers_own_chunk_ending(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """mcap releases before 1.6 have no public Writer.flush()."""
-    monkeypatch.delattr(Writer, "flush")
-    path = tmp_path / "run.mcap"
-    rec = FlightRecorder(path)
-    rec.write("wingman/drones/d1/cmd", command(7), T0)
-    rec.flush()
-    with Recording(path) as live:
-        assert [m.message.seq for m in live.messages()] == [7]
-    rec.close()
 
 
 def test_a_file_cut_anywhere_reads_up_to_its_last_complete_chunk(tmp_path: Path) -> None:
