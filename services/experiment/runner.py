@@ -74,7 +74,7 @@ LANDING_S = 1.0
 STOP_TIMEOUT_S = 30.0
 
 
-class RunError(RuntimeError):
+class RunError(WingmanError):
     """The run could not be flown to its end; ``startup``: its graph never got the drones up."""
 
     def __init__(self, message: str, *, startup: bool = False) -> None:
@@ -183,7 +183,7 @@ def run_once(
             steady_window_s=scenario.steady_window_s,
         )
         slaves = slave_results(scenario, recording, attempt.endpoints.prefix, summary, duration_s)
-    except (RunError, WingmanError, OSError, ValueError, McapError) as err:
+    except (WingmanError, OSError, ValueError, McapError) as err:
         say(f"{tag}: FAILED: {err}")
         return RunRecord(
             **base,

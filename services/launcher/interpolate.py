@@ -14,6 +14,8 @@ from __future__ import annotations
 import re
 from collections.abc import Callable, Collection, Mapping
 
+from shared.errors import WingmanError
+
 _TOKEN = re.compile(
     r"\$(?:(?P<escape>\$)"
     r"|\{(?P<braced>[^}]*)\}"
@@ -27,7 +29,7 @@ _BRACED = re.compile(r"(?P<name>[A-Za-z_][A-Za-z0-9_]*)(?:(?P<op>:-|-|:\?|\?)(?P
 LAUNCHER_VARIABLES = ("api_url", "drone", "fleet", "prefix", "python")
 
 
-class InterpolationError(ValueError):
+class InterpolationError(WingmanError):
     """A ``$`` form is malformed, or names something that is not set."""
 
 

@@ -24,12 +24,23 @@ from services.report.summary import (
     SlaveReport,
     error_figure_name,
 )
+from shared.errors import WingmanError
 
 log = logging.getLogger(__name__)
 
 
-class EmptyRecordingError(ValueError):
-    """The recording holds no pose, status or assignment: there is nothing to report."""
+class EmptyRecordingError(WingmanError):
+    """The recording holds no pose, status or assignment: there is nothing to report.
+
+    Args:
+        sources: the recording's files.
+    """
+
+    def __init__(self, sources: Sequence[str | Path]) -> None:
+        self.sources = [str(s) for s in sources]
+        super().__init__(
+            "no body pose, formation status or formation assignment in " + ", ".join(self.sources)
+        )
 
 
 def build_report(
@@ -63,10 +74,7 @@ def build_report(
         raise ValueError(f"the hold window must not be negative, got {hold_s}")
     flight = load_flight(paths)
     if flight.empty:
-        raise EmptyRecordingError(
-            "no body pose, formation status or formation assignment in "
-            + ", ".join(str(s) for s in flight.sources)
-        )
+        raise EmptyRecordingError(flight.sources)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     t0 = flight.first_ns or 0

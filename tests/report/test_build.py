@@ -15,6 +15,7 @@ from services.report.build import EmptyRecordingError
 from services.report.figures import DPI, ERROR_SIZE_IN, TRAJECTORY_SIZE_IN
 from services.report.flight import load_flight
 from services.report.html import render_html
+from shared.errors import WingmanError
 from shared.recording import FlightRecorder
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -206,7 +207,8 @@ def test_a_recording_with_nothing_to_report_is_an_error(tmp_path: Path) -> None:
     path = tmp_path / "empty.mcap"
     with FlightRecorder(path, fsync=False):
         pass
-    with pytest.raises(EmptyRecordingError):
+    with pytest.raises(EmptyRecordingError, match=f"no body pose.* in {path}$") as info:
         build_report(path, tmp_path / "r")
+    assert isinstance(info.value, WingmanError) and info.value.sources == [str(path)]
     with pytest.raises(FileNotFoundError):
         build_report(tmp_path / "missing.mcap", tmp_path / "r")
