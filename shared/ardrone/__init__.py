@@ -5,98 +5,14 @@
 
 No sockets, no clocks: bytes in, values out. Every failure is a
 :class:`shared.errors.CodecError`. Wire formats: ``docs/protocol.md``.
+
+The package exports each module's ``__all__``, which is the one list of its names.
 """
 
-from shared.ardrone.at import (
-    AT_PORT,
-    MAX_DATAGRAM,
-    REF_BASE,
-    REF_EMERGENCY_BIT,
-    REF_TAKEOFF_BIT,
-    AtCommand,
-    AtSequencer,
-    Calib,
-    CalibrationDevice,
-    Comwdg,
-    Config,
-    ConfigIds,
-    ControlMode,
-    Ctrl,
-    Ftrim,
-    Pcmd,
-    PcmdFlag,
-    PcmdMag,
-    Ref,
-    UnknownCommand,
-    decode_command,
-    decode_datagram,
-    decode_datagram_lenient,
-    float_to_int32,
-    int32_to_float,
-    pack_encoded,
-)
-from shared.ardrone.navdata import (
-    NAVDATA_CKS_SIZE,
-    NAVDATA_CKS_TAG,
-    NAVDATA_DEMO_SIZE,
-    NAVDATA_DEMO_TAG,
-    NAVDATA_HEADER,
-    NAVDATA_PORT,
-    NAVDATA_START,
-    CtrlState,
-    DroneState,
-    Navdata,
-    NavdataDemo,
-    NavdataTag,
-    decode_navdata,
-    encode_navdata,
-    make_ctrl_state,
-    navdata_checksum,
-    split_ctrl_state,
-)
+from shared.ardrone import at, navdata
+from shared.ardrone.at import *  # noqa: F403
+from shared.ardrone.navdata import *  # noqa: F403
 
-__all__ = [
-    "AT_PORT",
-    "MAX_DATAGRAM",
-    "NAVDATA_CKS_SIZE",
-    "NAVDATA_CKS_TAG",
-    "NAVDATA_DEMO_SIZE",
-    "NAVDATA_DEMO_TAG",
-    "NAVDATA_HEADER",
-    "NAVDATA_PORT",
-    "NAVDATA_START",
-    "REF_BASE",
-    "REF_EMERGENCY_BIT",
-    "REF_TAKEOFF_BIT",
-    "AtCommand",
-    "AtSequencer",
-    "Calib",
-    "CalibrationDevice",
-    "Comwdg",
-    "Config",
-    "ConfigIds",
-    "ControlMode",
-    "Ctrl",
-    "CtrlState",
-    "DroneState",
-    "Ftrim",
-    "Navdata",
-    "NavdataDemo",
-    "NavdataTag",
-    "Pcmd",
-    "PcmdFlag",
-    "PcmdMag",
-    "Ref",
-    "UnknownCommand",
-    "decode_command",
-    "decode_datagram",
-    "decode_datagram_lenient",
-    "decode_navdata",
-    "encode_navdata",
-    "float_to_int32",
-    "int32_to_float",
-    "make_ctrl_state",
-    "navdata_checksum",
-    "pack_encoded",
-    "split_ctrl_state",
-]
+__all__: list[str] = []
+__all__ += at.__all__
+__all__ += navdata.__all__
