@@ -40,6 +40,7 @@ from services.controller.guards import GuardModel, geofence_breach, separation_c
 from services.controller.pacing import Pacer
 from services.controller.safety import (
     FRAME_RESTART,
+    MASTER_STATUS_TIMEOUT_NS,
     DroneView,
     PoseWatch,
     SafetyMonitor,
@@ -108,6 +109,7 @@ class Controller:
         self.bus = bus
         self.fleet = fleet
         self.config = fleet.drone(drone)
+        self.airframe = fleet.airframe(drone)
         self.id = self.config.id
         self.control = fleet.control
         self._clock = clock_ns
@@ -122,7 +124,7 @@ class Controller:
             stale_after_ns=int(c.stale_after_ms * 1e6), land_after_ns=int(c.land_after_s * 1e9)
         )
         self._pacer = Pacer(c.control_rate_hz)
-        self._guard = GuardModel(reaction_s=0.1 + 1.0 / c.control_rate_hz)
+        self._guard = GuardModel(self.airframe, control_period_s=1.0 / c.control_rate_hz)
         self.assignments = AssignmentStore(self.id, on_change=self._assignment_changed)
 
         self._poses: dict[str, tuple[BodyPose, int]] = {}
@@ -140,7 +142,6 @@ class Controller:
         self._last_result: TrackResult | None = None
 
         self._cmd_seq = 0
-        self._last_cmd_ns: int | None = None
         self._last_status_ns: int | None = None
         self._last_verdict: Verdict | None = None
         self._pending_change = False
@@ -148,7 +149,6 @@ class Controller:
         #: counters, for logs and tests
         self.geometry_errors = 0
         self.commands_sent = 0
-        self.statuses_sent = 0
 
         self._cmd_pub = bus.publisher(bus.keys.command(self.id))
         self._status_pub = bus.publisher(bus.keys.formation_status(self.id))
@@ -256,7 +256,9 @@ class Controller:
             self._master = None
             return
         master = current.spec.master
-        self._tracker = FormationTracker(current.spec, self.control, self.config.segment_axis)
+        self._tracker = FormationTracker(
+            current.spec, self.control, self.airframe, self.config.segment_axis
+        )
         self._master = PoseWatch(master, now)
         stored = self._poses.get(master)
         if stored is not None:
@@ -267,7 +269,7 @@ class Controller:
         if self._master_status is None:
             return None
         state, received = self._master_status
-        if now - received > 1_000_000_000:
+        if now - received > MASTER_STATUS_TIMEOUT_NS:
             return None
         return state
 
@@ -408,7 +410,6 @@ class Controller:
         frame_seq: int | None,
     ) -> None:
         self._cmd_seq += 1
-        self._last_cmd_ns = now
         cmd = FlightCommand(
             drone=self.id,
             seq=self._cmd_seq,
@@ -453,4 +454,3 @@ class Controller:
         )
         self._status_pub.put(status)
         self._last_status_ns = now
-        self.statuses_sent += 1
