@@ -12,7 +12,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.description = "Check once whether a service is healthy; exit 0 if it is, 1 if not."
     what = parser.add_mutually_exclusive_group(required=True)
     what.add_argument(
-        "--liveliness", metavar="KEY", help="a Zenoh liveliness key, e.g. wingman/alive/gateway/d1"
+        "--liveliness",
+        metavar="KEY",
+        nargs="+",
+        help="Zenoh liveliness keys that must all be alive, e.g. wingman/alive/gateway/d1",
     )
     what.add_argument("--http", metavar="URL", help="a URL that answers 2xx when healthy")
     parser.add_argument(
@@ -30,7 +33,7 @@ def check(args: argparse.Namespace) -> bool:
         return http_ok(args.http, args.timeout)
     client = LivelinessClient(args.connect or [DEFAULT_CONNECT])
     try:
-        return client.alive(args.liveliness, args.timeout)
+        return client.alive_all(args.liveliness, args.timeout)
     finally:
         client.close()
 
@@ -38,6 +41,6 @@ def check(args: argparse.Namespace) -> bool:
 def run(args: argparse.Namespace) -> int:
     """``wingman health``."""
     healthy = check(args)
-    target = args.http or args.liveliness
+    target = args.http or " ".join(args.liveliness)
     print(f"{target}: {'healthy' if healthy else 'unhealthy'}")
     return 0 if healthy else 1

@@ -11,7 +11,16 @@ from services.launcher.errors import LauncherError
 from services.launcher.project import add_file_arguments, find_project
 from services.launcher.state import RunState
 
-COLUMNS = ("SERVICE", "STATE", "HEALTH", "PID", "RESTARTS", "UPTIME")
+COLUMNS = ("SERVICE", "STATE", "HEALTH", "PID", "RESTARTS", "UPTIME", "DRONES")
+
+
+def drones_cell(drones: list[str]) -> str:
+    """The drones a process holds: ``d1``, ``d1,d2,d3``, or ``d1..d25 (25)``."""
+    if not drones:
+        return "-"
+    if len(drones) <= 4:
+        return ",".join(drones)
+    return f"{drones[0]}..{drones[-1]} ({len(drones)})"
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -47,6 +56,7 @@ def table(state: RunState, *, running: bool, now: float | None = None) -> str:
                 str(svc.pid) if live else "-",
                 str(svc.restarts),
                 uptime(svc.started_at, now) if live else "-",
+                drones_cell(svc.drones),
             )
         )
     widths = [max(len(r[i]) for r in rows) for i in range(len(COLUMNS))]

@@ -262,6 +262,11 @@ class ProjectExtension(Model):
     fleet: str | None = Field(None, description="fleet file, relative to the compose file")
     api_url: str | None = Field(None, description="the REST API, asked to land before a stop")
     restart: RestartLimits = Field(default_factory=RestartLimits)
+    drones_per_process: Annotated[int, Field(ge=1)] | Literal["auto"] = Field(
+        "auto",
+        description="how many drones one process of a per-drone service holds: 'auto' is one "
+        "each for a small fleet and about one process per core for a large one",
+    )
 
 
 class ComposeModel(Model):

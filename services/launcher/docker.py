@@ -49,7 +49,7 @@ def healthcheck(spec: HealthSpec, connect: list[str]) -> dict[str, Any]:
         test = ["CMD", "curl", "-fsS", "-o", "/dev/null", "--max-time", f"{spec.timeout:g}"]
         test.append(spec.target)
     elif spec.kind == "liveliness":
-        test = ["CMD", "wingman", "health", "--liveliness", spec.target]
+        test = ["CMD", "wingman", "health", "--liveliness", *(spec.keys or (spec.target,))]
         for endpoint in connect:
             test += ["--connect", endpoint]
         test += ["--timeout", f"{spec.timeout:g}"]

@@ -1,15 +1,21 @@
 """From a checked compose file and a list of drone ids to the graph to run.
 
 Profiles pick the services (a service with no ``profiles`` is always on); each
-per-drone service becomes one service per drone; every ``$`` form is
-substituted; dependencies resolve to expanded names: a per-drone service that
-depends on a per-drone one depends on the same drone's, any other service that
-depends on a per-drone one depends on all of them. A dependency on a service
-that its profile leaves out is dropped (and listed in :attr:`Plan.dropped`).
+per-drone service becomes one service per group of drones (:func:`drone_groups`:
+one drone each for a small fleet, about one group per core for a large one);
+every ``$`` form is substituted (``${drone}`` is the group's ids joined by
+commas, and a group of several is named by its index: ``controller-g1``);
+dependencies resolve to expanded names: a per-drone service that depends on a
+per-drone one depends on the groups that hold the same drones, any other
+service that depends on a per-drone one depends on all of them. A dependency
+on a service that its profile leaves out is dropped (and listed in
+:attr:`Plan.dropped`).
 """
 
 from __future__ import annotations
 
+import math
+import os
 import re
 import shlex
 from collections.abc import Collection, Mapping, Sequence
@@ -42,7 +48,7 @@ class HealthSpec:
     """One service's health probe, with every ``$`` form substituted."""
 
     kind: ProbeKind
-    target: str  # the URL, the full liveliness key, or the shell command
+    target: str  # the URL, the full liveliness key(s, space-separated), or the shell command
     command: tuple[str, ...] = ()  # for kind "command": docker's ["CMD", ...] or ["CMD-SHELL", s]
     interval: float = 2.0
     timeout: float = 2.0
@@ -50,6 +56,7 @@ class HealthSpec:
     start_period: float = 0.0
     start_interval: float = 0.25
     explicit: frozenset[str] = frozenset()  # the fields the file sets (for the docker export)
+    keys: tuple[str, ...] = ()  # for kind "liveliness": every key that must be alive
 
 
 @dataclass(frozen=True)
@@ -58,7 +65,7 @@ class ServiceSpec:
 
     name: str
     template: str  # its key in the compose file (``gateway-${drone}``)
-    drone: str | None
+    drones: tuple[str, ...]  # the drones a per-drone service's process holds; () for others
     argv: tuple[str, ...]
     shell: bool  # argv is ("/bin/sh", "-c", command)
     environment: Mapping[str, str | None]
@@ -141,6 +148,48 @@ def needs_drones(compose: ComposeFile, profiles: Collection[str]) -> bool:
     )
 
 
+#: Up to this many drones, ``auto`` runs one process per drone and per-drone service.
+AUTO_ONE_EACH = 4
+
+DronesPerProcess = int | Literal["auto"]
+
+
+def drone_groups(
+    drones: Sequence[str], per_process: DronesPerProcess, cores: int | None = None
+) -> list[tuple[str, ...]]:
+    """The drones of each process of a per-drone service, in order.
+
+    ``auto``: one drone per process up to :data:`AUTO_ONE_EACH` drones, else one
+    process per core (``cores``, default this machine's), the drones spread
+    evenly. An integer: that many drones per process (the last holds the rest).
+    """
+    if per_process == "auto":
+        if len(drones) <= AUTO_ONE_EACH:
+            size = 1
+        else:
+            processes = max(1, cores if cores is not None else os.cpu_count() or 1)
+            size = math.ceil(len(drones) / processes)
+    else:
+        size = per_process
+    if size <= 1:
+        return [(d,) for d in drones]
+    # spread evenly: sizes differ by at most one
+    count = math.ceil(len(drones) / size)
+    base, extra = divmod(len(drones), count)
+    groups, start = [], 0
+    for i in range(count):
+        end = start + base + (1 if i < extra else 0)
+        groups.append(tuple(drones[start:end]))
+        start = end
+    return groups
+
+
+def group_name(template: str, group: Sequence[str], index: int) -> str:
+    """``controller-${drone}`` for one drone: ``controller-d1``; for several: ``controller-g1``."""
+    label = group[0] if len(group) == 1 else f"g{index + 1}"
+    return template.replace(DRONE, label)
+
+
 def split_command(raw: str) -> tuple[list[str], bool]:
     """A string command's argv, and whether it needs ``/bin/sh -c`` (``|``, ``;``, ``&&``...)."""
     lexer = shlex.shlex(interpolate.strip(raw), posix=True, punctuation_chars=True)
@@ -165,11 +214,13 @@ def expand(
     project_dir: Path | None = None,
     api_url: str = "http://127.0.0.1:8000",
     drones_source: str | None = None,
+    drones_per_process: DronesPerProcess | None = None,
 ) -> Plan:
     """Expand ``compose`` for ``drones``; raises ConfigError for what only now shows.
 
     ``variables`` holds ``prefix`` and ``python`` (and ``fleet`` if there is a
-    fleet file); ``drones_source`` names where the ids came from, for errors.
+    fleet file); ``drones_source`` names where the ids came from, for errors;
+    ``drones_per_process`` overrides the file's ``x-wingman.drones_per_process``.
     """
     problems: list[Problem] = []
     source = drones_source or "(drones)"
@@ -187,11 +238,12 @@ def expand(
     dropped: list[tuple[str, str]] = []
     specs: dict[str, ServiceSpec] = {}
     origin: dict[str, str] = {}
+    groups = drone_groups(drones, drones_per_process or model.x_wingman.drones_per_process)
 
     for template, service in templates.items():
-        instances: list[str | None] = list(drones) if template in per_drone else [None]
-        for drone in instances:
-            name = template.replace(DRONE, drone) if drone is not None else template
+        instances: list[tuple[str, ...]] = groups if template in per_drone else [()]
+        for index, group in enumerate(instances):
+            name = group_name(template, group, index) if group else template
             if name in specs:
                 problems.append(
                     compose.problem(
@@ -201,11 +253,11 @@ def expand(
                 )
                 continue
             values = dict(variables)
-            if drone is not None:
-                values["drone"] = drone
+            if group:
+                values["drone"] = ",".join(group)
             try:
                 spec = _expand_one(
-                    compose, template, service, name, drone, values, environ, templates, drones
+                    compose, template, service, name, group, values, environ, templates, groups
                 )
             except _LocatedError as exc:
                 problems.append(compose.problem(("services", template, *exc.path), exc.message))
@@ -252,11 +304,11 @@ def _expand_one(
     template: str,
     service: Service,
     name: str,
-    drone: str | None,
+    group: tuple[str, ...],
     values: Mapping[str, str],
     environ: Mapping[str, str],
     templates: Mapping[str, Service],
-    drones: Sequence[str],
+    groups: Sequence[tuple[str, ...]],
 ) -> ServiceSpec:
     if isinstance(service.command, str):
         tokens, shell = split_command(service.command)
@@ -283,10 +335,9 @@ def _expand_one(
         if target not in templates:
             continue
         if templates[target].x_wingman.per_drone:
-            ids = [drone] if drone is not None else list(drones)
-            for ident in ids:
-                assert ident is not None
-                depends[target.replace(DRONE, ident)] = dep.condition
+            for index, other in enumerate(groups):
+                if not group or set(other) & set(group):
+                    depends[group_name(target, other, index)] = dep.condition
         else:
             depends[target] = dep.condition
     limits = compose.model.x_wingman.restart
@@ -296,14 +347,14 @@ def _expand_one(
     return ServiceSpec(
         name=name,
         template=template,
-        drone=drone,
+        drones=group,
         argv=tuple(argv),
         shell=shell,
         environment=env,
         working_dir=working_dir,
         depends_on=depends,
         restart=service.restart,
-        health=_health(service, values, environ),
+        health=_health(service, values, environ, group),
         limits=limits,
         stop_grace_period=service.stop_grace_period,
         uses_fleet=uses_fleet,
@@ -312,7 +363,10 @@ def _expand_one(
 
 
 def _health(
-    service: Service, values: Mapping[str, str], environ: Mapping[str, str]
+    service: Service,
+    values: Mapping[str, str],
+    environ: Mapping[str, str],
+    group: tuple[str, ...] = (),
 ) -> HealthSpec | None:
     hc = service.health
     if hc is None:
@@ -329,9 +383,15 @@ def _health(
         url = _sub(hc.http, ("healthcheck", "http"), values, environ)
         return HealthSpec("http", url, **timing)  # type: ignore[arg-type]
     if hc.liveliness is not None:
-        key = _sub(hc.liveliness, ("healthcheck", "liveliness"), values, environ)
-        alive = Keys(values.get("prefix", DEFAULT_PREFIX)).alive_under(key)
-        return HealthSpec("liveliness", alive, **timing)  # type: ignore[arg-type]
+        # A process that holds several drones is healthy once every drone's token is.
+        keys = Keys(values.get("prefix", DEFAULT_PREFIX))
+        alive = tuple(
+            keys.alive_under(
+                _sub(hc.liveliness, ("healthcheck", "liveliness"), {**values, "drone": d}, environ)
+            )
+            for d in (group or (values.get("drone", ""),))
+        )
+        return HealthSpec("liveliness", " ".join(alive), keys=alive, **timing)  # type: ignore[arg-type]
     assert hc.test is not None
     test = tuple(
         _sub(a, ("healthcheck", "test", i), values, environ) for i, a in enumerate(hc.test)

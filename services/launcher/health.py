@@ -84,6 +84,24 @@ class LivelinessClient:
                 self._bus = None
             return False
 
+    def alive_all(self, keys: Sequence[str], timeout: float) -> bool:
+        """Whether every one of ``keys`` is declared now: one query for exact keys of one
+        parent (``.../controller/d1``, ``.../controller/d2``), else one per key."""
+        parents = {k.rpartition("/")[0] for k in keys}
+        if len(keys) == 1 or len(parents) != 1 or any("*" in k for k in keys):
+            return all(self.alive(k, timeout) for k in keys)
+        bus = self.bus()
+        if bus is None:
+            return False
+        try:
+            found = set(bus.alive_now(f"{parents.pop()}/*", timeout_s=max(timeout, 0.05)))
+        except Exception as exc:
+            log.debug("liveliness query for %s failed: %s", keys[0], exc)
+            with self._lock:
+                self._bus = None
+            return False
+        return all(k in found for k in keys)
+
     def close(self) -> None:
         """Close the session (idempotent)."""
         with self._lock:
@@ -117,16 +135,16 @@ class HttpProbe:
 
 
 class LivelinessProbe:
-    """Ask Zenoh whether a liveliness token is declared."""
+    """Ask Zenoh whether liveliness tokens are declared (every one of ``keys``)."""
 
-    def __init__(self, key: str, timeout: float, client: LivelinessClient) -> None:
-        self.key = key
+    def __init__(self, keys: Sequence[str], timeout: float, client: LivelinessClient) -> None:
+        self.keys = tuple(keys)
         self.timeout = timeout
         self.client = client
 
     async def check(self) -> bool:
-        """Whether the token is alive."""
-        return await asyncio.to_thread(self.client.alive, self.key, self.timeout)
+        """Whether every token is alive."""
+        return await asyncio.to_thread(self.client.alive_all, self.keys, self.timeout)
 
 
 class CommandProbe:
@@ -173,5 +191,5 @@ def make_probe(
     if spec.kind == "liveliness":
         if liveliness is None:
             raise ValueError("a liveliness probe needs a LivelinessClient")
-        return LivelinessProbe(spec.target, spec.timeout, liveliness)
+        return LivelinessProbe(spec.keys or (spec.target,), spec.timeout, liveliness)
     return CommandProbe(spec.command, spec.timeout, env, cwd)

@@ -82,6 +82,15 @@ def add_selection_arguments(parser: argparse.ArgumentParser) -> None:
         "instead of the fleet file's",
     )
     parser.add_argument(
+        "--drones-per-process",
+        type=_per_process,
+        default=None,
+        metavar="N|auto",
+        help="drones one process of a per-drone service holds (default: the compose file's "
+        "x-wingman.drones_per_process, else auto: one each up to 4 drones, else one "
+        "process per core)",
+    )
+    parser.add_argument(
         "--sim", action="store_true", help="simulated fleet: enable profile 'sim' (else 'real')"
     )
     parser.add_argument(
@@ -133,6 +142,18 @@ def fleet_path(args: argparse.Namespace, compose: ComposeFile, project_dir: Path
     if declared:
         return (compose.directory / declared).resolve()
     return (project_dir / DEFAULT_FLEET).resolve()
+
+
+def _per_process(text: str) -> int | str:
+    if text == "auto":
+        return text
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be 'auto' or a whole number >= 1, got '{text}'")
+    return value
 
 
 def _drone_ids(args: argparse.Namespace, fleet: Path) -> tuple[list[str], str]:
@@ -205,6 +226,7 @@ def load_plan(
         project_dir=project_dir,
         api_url=api_url,
         drones_source=source,
+        drones_per_process=getattr(args, "drones_per_process", None),
     )
     plan.fleet = str(fleet)
     if args.services:

@@ -65,7 +65,9 @@ class ServiceRecord(BaseModel):
     restarts: int = 0
     exit_code: int | None = Field(default=None, description="negative: killed by that signal")
     started_at: float | None = Field(default=None, description="Unix time, s")
-    drone: str | None = None
+    drones: list[str] = Field(
+        default_factory=list, description="the drones a per-drone service's process holds"
+    )
     depends_on: dict[str, Condition] = Field(default_factory=dict)
     message: str = ""
 

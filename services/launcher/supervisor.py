@@ -96,7 +96,7 @@ class Runner:
             restarts=self.restarts,
             exit_code=self.exit_code,
             started_at=self.started_at,
-            drone=self.spec.drone,
+            drones=list(self.spec.drones),
             depends_on=dict(self.spec.depends_on),
             message=self.message,
         )

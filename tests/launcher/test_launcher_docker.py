@@ -181,19 +181,27 @@ def zenoh_router() -> Iterator[tuple[str, object]]:
 def test_health_command_liveliness(zenoh_router: tuple[str, object]) -> None:
     endpoint, session = zenoh_router
     args = argparse.Namespace(
-        liveliness="wingman/alive/gateway/d1", http=None, connect=[endpoint], timeout=1.0
+        liveliness=["wingman/alive/gateway/d1"], http=None, connect=[endpoint], timeout=1.0
     )
     assert cmd_health.run(args) == 1
     token = session.liveliness().declare_token("wingman/alive/gateway/d1")  # type: ignore[attr-defined]
     try:
         assert cmd_health.run(args) == 0
+        # a process holding two drones is healthy only once both tokens are
+        args.liveliness = ["wingman/alive/gateway/d1", "wingman/alive/gateway/d2"]
+        assert cmd_health.run(args) == 1
+        second = session.liveliness().declare_token("wingman/alive/gateway/d2")  # type: ignore[attr-defined]
+        try:
+            assert cmd_health.run(args) == 0
+        finally:
+            second.undeclare()
     finally:
         token.undeclare()
 
 
 def test_health_command_without_a_router_is_unhealthy() -> None:
     args = argparse.Namespace(
-        liveliness="wingman/alive/x",
+        liveliness=["wingman/alive/x"],
         http=None,
         connect=[f"tcp/127.0.0.1:{free_port()}"],
         timeout=0.5,

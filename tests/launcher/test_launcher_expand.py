@@ -8,7 +8,14 @@ from pathlib import Path
 import pytest
 
 from services.launcher.compose import load_compose
-from services.launcher.expand import Plan, active_profiles, expand, needs_drones, split_command
+from services.launcher.expand import (
+    Plan,
+    active_profiles,
+    drone_groups,
+    expand,
+    needs_drones,
+    split_command,
+)
 from shared.errors import ConfigError
 
 GRAPH = """
@@ -57,7 +64,9 @@ def compose_file(tmp_path: Path, text: str = GRAPH) -> Path:
     return path
 
 
-def plan_for(path: Path, drones: list[str], *, sim: bool, record: bool = True) -> Plan:
+def plan_for(
+    path: Path, drones: list[str], *, sim: bool, record: bool = True, per_process=None
+) -> Plan:
     return expand(
         load_compose(path),
         drones=drones,
@@ -65,6 +74,7 @@ def plan_for(path: Path, drones: list[str], *, sim: bool, record: bool = True) -
         variables={"prefix": "lab", "python": "/usr/bin/python3", "fleet": "/etc/fleet.yaml"},
         environ={},
         project="lab",
+        drones_per_process=per_process,
     )
 
 
@@ -85,7 +95,7 @@ def test_one_service_per_drone_with_the_same_drones_dependencies(tmp_path: Path)
     assert gw.environment == {"DRONE": "d2", "LITERAL": "$drone"}
     assert dict(gw.depends_on) == {"router": "service_healthy", "sim": "service_started"}
     assert gw.health is not None and gw.health.target == "lab/alive/gateway/d2"
-    assert gw.drone == "d2" and gw.template == "gateway-${drone}"
+    assert gw.drones == ("d2",) and gw.template == "gateway-${drone}"
     assert gw.uses_fleet
     assert dict(plan.services["controller-d1"].depends_on) == {"gateway-d1": "service_healthy"}
     # A service that is not per-drone waits for every drone's.
@@ -124,7 +134,7 @@ def test_adding_a_drone_adds_its_services(tmp_path: Path) -> None:
 
 def test_no_drones_means_no_per_drone_services(tmp_path: Path) -> None:
     plan = plan_for(compose_file(tmp_path), [], sim=True)
-    assert not any(s.drone for s in plan.services.values())
+    assert not any(s.drones for s in plan.services.values())
     assert dict(plan.services["api"].depends_on) == {}
 
 
@@ -206,3 +216,43 @@ def test_shell_commands_are_substituted_whole(tmp_path: Path) -> None:
     plan = plan_for(path, [], sim=False)
     spec = plan.services["a"]
     assert spec.shell and spec.argv == ("/bin/sh", "-c", "echo lab | cat")
+
+
+def test_drone_groups_one_each_for_a_small_fleet_one_per_core_for_a_large_one() -> None:
+    small = ["d1", "d2", "d3"]
+    assert drone_groups(small, "auto", cores=2) == [("d1",), ("d2",), ("d3",)]
+    fifty = [f"d{i}" for i in range(1, 51)]
+    groups = drone_groups(fifty, "auto", cores=2)
+    assert [len(g) for g in groups] == [25, 25]
+    assert [d for g in groups for d in g] == fifty
+    assert [len(g) for g in drone_groups(fifty[:10], 4)] == [4, 3, 3], "spread evenly"
+    assert drone_groups(fifty[:3], 1) == [("d1",), ("d2",), ("d3",)]
+    assert [len(g) for g in drone_groups(fifty[:7], "auto", cores=3)] == [3, 2, 2]
+
+
+def test_grouped_processes_hold_several_drones_with_matching_dependencies(
+    tmp_path: Path,
+) -> None:
+    drones = [f"d{i}" for i in range(1, 6)]
+    plan = plan_for(compose_file(tmp_path), drones, sim=True, per_process=3)
+    assert [n for n in plan.services if n.startswith(("gateway", "controller"))] == [
+        "gateway-g1",
+        "gateway-g2",
+        "controller-g1",
+        "controller-g2",
+    ]
+    gw = plan.services["gateway-g1"]
+    assert gw.drones == ("d1", "d2", "d3")
+    assert gw.argv == ("wingman", "gateway", "--drone", "d1,d2,d3", "--config", "/etc/fleet.yaml")
+    assert gw.health is not None
+    assert gw.health.keys == tuple(f"lab/alive/gateway/d{i}" for i in (1, 2, 3))
+    assert dict(plan.services["controller-g2"].depends_on) == {"gateway-g2": "service_healthy"}
+    assert dict(plan.services["api"].depends_on) == {
+        "gateway-g1": "service_started",
+        "gateway-g2": "service_started",
+    }
+    # a group of one keeps the drone's own name
+    plan = plan_for(compose_file(tmp_path), drones, sim=True, per_process=4)
+    assert plan.services["gateway-g2"].drones == ("d4", "d5")
+    one = plan_for(compose_file(tmp_path), ["d1", "d2"], sim=True, per_process=1)
+    assert "gateway-d2" in one.services

@@ -129,6 +129,8 @@ def test_sigterm_stops_the_graph_in_reverse_order_and_leaves_nothing(
         assert state["running"] and state["launcher_pid"] == launcher.pid
         assert state["services"]["gw-d1"]["pid"] == read_pid(work / "gw-d1.pid")
         assert state["services"]["api"]["state"] == "running"
+        assert state["services"]["gw-d2"]["drones"] == ["d2"]
+        assert state["services"]["api"]["drones"] == []
 
         launcher.send_signal(signal.SIGTERM)
         assert launcher.wait(timeout=20) == 0
