@@ -36,8 +36,9 @@ from collections.abc import Callable
 import numpy as np
 
 from services.controller.assignment import AssignmentStore
+from services.controller.board import PoseBoard
 from services.controller.guards import GuardModel, geofence_breach, separation_conflict
-from services.controller.pacing import Pacer
+from services.controller.pacing import CommandRate, Pacer
 from services.controller.safety import (
     FRAME_RESTART,
     MASTER_STATUS_TIMEOUT_NS,
@@ -67,8 +68,6 @@ log = logging.getLogger("wingman.controller")
 TIMER_S = 0.02
 #: The status goes out at least this often, ns.
 STATUS_EVERY_NS = 200_000_000
-#: A pose of another body older than this is not used for separation, ns.
-OTHERS_FRESH_NS = 500_000_000
 
 Clock = Callable[[], int]
 
@@ -105,6 +104,7 @@ class Controller:
         *,
         clock_ns: Clock = time.monotonic_ns,
         wall_ns: Clock = time.time_ns,
+        board: PoseBoard | None = None,
     ) -> None:
         self.bus = bus
         self.fleet = fleet
@@ -116,8 +116,6 @@ class Controller:
         self._wall = wall_ns
         self._drones = {d.id for d in fleet.drones}
         self._lock = threading.RLock()
-        self._stop = threading.Event()
-        self._timer: threading.Thread | None = None
 
         c = self.control
         self._safety = SafetyMonitor(
@@ -127,15 +125,16 @@ class Controller:
         self._guard = GuardModel(self.airframe, control_period_s=1.0 / c.control_rate_hz)
         self.assignments = AssignmentStore(self.id, on_change=self._assignment_changed)
 
-        self._poses: dict[str, tuple[BodyPose, int]] = {}
-        self._latest_frame: int | None = None
+        #: every body's latest pose; shared by the controllers of one process
+        self._board = board if board is not None else PoseBoard()
+        self._rate = CommandRate(c.control_rate_hz)
+        self._lagging = False
         self._own = PoseWatch(self.id, self._clock())
         self._master: PoseWatch | None = None
         self._drone: DroneView | None = None
         self._master_status: tuple[FormationState, int] | None = None
-        #: The master drone's status key (None: idle, or the master is not a drone):
-        #: every controller's status matches the subscription; only this one is decoded.
-        self._master_status_key: str | None = None
+        #: The master drone's status key (None: idle, or the master is not a drone).
+        self.master_status_key: str | None = None
         self._assignment: FormationAssignment | None = None
         self._tracker: FormationTracker | None = None
         self._computed_frame = -1
@@ -156,50 +155,42 @@ class Controller:
     # ----------------------------------------------------------- lifecycle
 
     def start(self) -> None:
-        """Subscribe, fetch the assignment and start the timer."""
-        keys = self.bus.keys
-        self.bus.subscribe(keys.mocap_frame(), MocapFrame, self.on_frame)
-        self.bus.subscribe(keys.telemetry(self.id), Telemetry, self.on_telemetry)
-        self.bus.subscribe(
-            keys.formation_status("*"),
-            FormationStatus,
-            self.on_status,
-            only=lambda key: key == self._master_status_key,
-        )
+        """Subscribe to the drone's telemetry and fetch its assignment. Frames, the
+        master's status and the timer come from the process's
+        :class:`~services.controller.group.ControllerGroup`."""
+        self.bus.subscribe(self.bus.keys.telemetry(self.id), Telemetry, self.on_telemetry)
         self.assignments.start(self.bus)
-        self._timer = threading.Thread(target=self._run_timer, name="controller-timer", daemon=True)
-        self._timer.start()
 
     def stop(self) -> None:
-        """Stop the timer and the assignment subscription."""
-        self._stop.set()
-        if self._timer is not None:
-            self._timer.join(timeout=2.0)
+        """Stop the assignment subscription."""
         self.assignments.stop()
-
-    def _run_timer(self) -> None:
-        while not self._stop.wait(TIMER_S):
-            try:
-                self.tick(frame=False)
-            except Exception:
-                log.exception("%s: timer tick failed", self.id)
 
     # ----------------------------------------------------------- inputs
 
     def on_frame(self, frame: MocapFrame) -> None:
-        """A mocap frame: store every body's pose; with the own or master pose, tick."""
+        """A mocap frame for this controller alone: put it on the board, then
+        :meth:`on_board` (a group puts each frame on its board once)."""
         now = self._clock()
+        self._board.update(frame, now)
+        self.on_board(now)
+
+    def on_board(self, now: int) -> None:
+        """A new frame is on the board: with the own or master pose in it, tick."""
+        board = self._board
         with self._lock:
-            master_id = self._assignment.spec.master if self._assignment else None
             relevant = False
-            for pose in frame.bodies:
-                self._poses[pose.body] = (pose, now)
-                if pose.body == self.id:
-                    relevant = True
-                    self._own.note(now, pose.tracked, pose.frame_seq, pose.quality)
-                    if pose.tracked and self._tracker is not None:
-                        self._tracker.observe_own(pose)
-                elif pose.body == master_id and self._master is not None:
+            own = board.get(self.id) if self.id in board.frame_bodies else None
+            if own is not None:
+                pose = own[0]
+                relevant = True
+                self._own.note(now, pose.tracked, pose.frame_seq, pose.quality)
+                if pose.tracked and self._tracker is not None:
+                    self._tracker.observe_own(pose)
+            master_id = self._assignment.spec.master if self._assignment else None
+            if master_id is not None and self._master is not None and master_id != self.id:
+                master = board.get(master_id) if master_id in board.frame_bodies else None
+                if master is not None:
+                    pose = master[0]
                     relevant = True
                     self._master.note(now, pose.tracked, pose.frame_seq, pose.quality)
                     if pose.tracked and self._tracker is not None:
@@ -207,7 +198,6 @@ class Controller:
                             self._tracker.observe_master(pose)
                         except GeometryError as err:
                             self._count_geometry(err)
-            self._latest_frame = frame.frame_seq
             if relevant:
                 self.tick(frame=True, now=now)
 
@@ -224,7 +214,7 @@ class Controller:
             )
 
     def on_status(self, status: FormationStatus) -> None:
-        """Any drone's formation status; only the master's is kept."""
+        """A drone's formation status; only the master's is kept."""
         with self._lock:
             if self._assignment is not None and status.drone == self._assignment.spec.master:
                 self._master_status = (status.state, self._clock())
@@ -248,7 +238,7 @@ class Controller:
         self._last_result = None
         self._master_status = None
         master_id = current.spec.master if current is not None else None
-        self._master_status_key = (
+        self.master_status_key = (
             self.bus.keys.formation_status(master_id) if master_id in self._drones else None
         )
         if current is None:
@@ -260,7 +250,7 @@ class Controller:
             current.spec, self.control, self.airframe, self.config.segment_axis
         )
         self._master = PoseWatch(master, now)
-        stored = self._poses.get(master)
+        stored = self._board.get(master)
         if stored is not None:
             pose, received = stored
             self._master.note(received, pose.tracked, pose.frame_seq, pose.quality)
@@ -288,7 +278,7 @@ class Controller:
                 master=self._master,
                 master_state=self._master_state(now),
                 master_name=a.spec.master if a else "master",
-                newest_frame=self._latest_frame,
+                newest_frame=self._board.latest_frame,
             )
             if a is not None and a.spec.master == self.id:
                 verdict = Verdict("holding", "hover", "an assignment to follow itself")
@@ -308,20 +298,22 @@ class Controller:
             elif verdict.action in ("hover", "land"):
                 mode: FlightMode = "hover" if verdict.action == "hover" else "land"
                 if changed or self._pacer.ready(now):
-                    own = self._poses.get(self.id)
+                    own = self._board.get(self.id)
                     seq = own[0].frame_seq if (frame and own) else None
                     self._publish_command(now, mode, (0.0, 0.0, 0.0, 0.0), seq)
                     self._publish_status(now, verdict, frame_seq=seq)
                 elif self._status_due(now):
                     self._publish_status(now, verdict)
-            elif changed or self._status_due(now):
-                self._publish_status(now, verdict)
+            else:
+                self._rate.reset()  # not commanding: nothing to fall behind
+                if changed or self._status_due(now):
+                    self._publish_status(now, verdict)
 
     def _track(self, now: int) -> None:
         a, tracker = self._assignment, self._tracker
         assert a is not None and tracker is not None
-        own = self._poses.get(self.id)
-        master = self._poses.get(a.spec.master)
+        own = self._board.get(self.id)
+        master = self._board.get(a.spec.master)
         if own is None or master is None:
             return
         own_pose, master_pose = own[0], master[0]
@@ -368,11 +360,7 @@ class Controller:
             return ""
         position = np.asarray(own.position, dtype=np.float64)
         yaw = result.error.slave_yaw
-        others = [
-            (name, pose.position)
-            for name, (pose, received) in self._poses.items()
-            if name != self.id and pose.tracked and now - received <= OTHERS_FRESH_NS
-        ]
+        others = self._board.near(own.position, self.control.min_separation_m, now, self.id)
         reason = separation_conflict(
             position,
             result.slave_velocity,
@@ -421,6 +409,7 @@ class Controller:
         )
         self._cmd_pub.put(cmd)
         self.commands_sent += 1
+        self._rate.note(now)
 
     def _publish_status(
         self,
@@ -443,6 +432,19 @@ class Controller:
                     verdict.state == "tracking" and (result.converged or result.within_tolerance)
                 ),
             }
+        rate = self._rate.rate(now)
+        lagging = rate is not None and self._rate.lagging(now)
+        if lagging != self._lagging:
+            self._lagging = lagging
+            if lagging:
+                log.warning(
+                    "%s: %.1f commands/s, more than 5%% behind the control rate of %.0f Hz",
+                    self.id,
+                    rate,
+                    self._rate.rate_hz,
+                )
+            else:
+                log.info("%s: back at the control rate (%.1f commands/s)", self.id, rate or 0.0)
         status = FormationStatus(
             drone=self.id,
             stamp_ns=self._wall(),
@@ -450,6 +452,8 @@ class Controller:
             state=verdict.state,
             reason=verdict.reason,
             frame_seq=frame_seq,
+            command_rate_hz=None if rate is None else round(rate, 2),
+            lagging=lagging,
             **fields,  # type: ignore[arg-type]
         )
         self._status_pub.put(status)

@@ -1,10 +1,12 @@
-"""``wingman controller --drone d1``: the formation controller of one drone.
+"""``wingman controller --drone d1 [--drone d2 ...]``: the formation controller of each
+drone named.
 
-It follows the master named by the drone's assignment (``wingman/formations/d1``),
+Each follows the master named by its drone's assignment (``wingman/formations/d1``),
 publishing FlightCommands on ``wingman/drones/d1/cmd`` and its FormationStatus
 on ``wingman/drones/d1/formation/status``; see :mod:`services.controller.loop`.
-It never takes off by itself: until the drone's telemetry says it is flying,
-it only reports ``holding``.
+Several drones in one process share one frame decode and one timer
+(:mod:`services.controller.group`). A controller never takes off by itself:
+until its drone's telemetry says it is flying, it only reports ``holding``.
 """
 
 from __future__ import annotations
@@ -15,9 +17,9 @@ import signal
 import sys
 import threading
 
-from services.controller.loop import Controller
+from services.controller.group import ControllerGroup
 from shared.bus import Bus, add_zenoh_arguments, zenoh_options
-from shared.fleet import add_drone_argument, add_fleet_argument, load_fleet
+from shared.fleet import add_drone_argument, add_fleet_argument, drones_of, load_fleet
 
 log = logging.getLogger("wingman.controller")
 
@@ -33,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     """Run until SIGINT or SIGTERM."""
     fleet = load_fleet(args.config)
     try:
-        fleet.drone(args.drone)
+        drones_of(fleet, args.drone)
     except KeyError as err:
         print(f"wingman controller: {err.args[0]}", file=sys.stderr)
         return 2
@@ -41,17 +43,23 @@ def run(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     with Bus(zenoh_options(args, fleet.zenoh)) as bus:
-        controller = Controller(bus, fleet, args.drone)
-        controller.start()
-        bus.alive("controller", args.drone)
-        log.info("controller of %s up (rate %.0f Hz)", args.drone, fleet.control.control_rate_hz)
+        group = ControllerGroup(bus, fleet, args.drone)
+        group.start()
+        for controller in group.controllers:
+            bus.alive("controller", controller.id)
+            log.info(
+                "controller of %s up (rate %.0f Hz)", controller.id, fleet.control.control_rate_hz
+            )
         stop.wait()
-        controller.stop()
-        log.info(
-            "controller of %s stopped: %d commands, %d degenerate geometries, %d dropped payloads",
-            args.drone,
-            controller.commands_sent,
-            controller.geometry_errors,
-            bus.dropped.total() + controller.assignments.dropped,
-        )
+        group.stop()
+        for controller in group.controllers:
+            log.info(
+                "controller of %s stopped: %d commands, %d degenerate geometries, "
+                "%d dropped assignments",
+                controller.id,
+                controller.commands_sent,
+                controller.geometry_errors,
+                controller.assignments.dropped,
+            )
+        log.info("%d malformed payloads dropped", bus.dropped.total())
     return 0

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections import deque
+
 
 class Pacer:
     """Decides which frames get a command so that the mean rate is at most ``rate_hz``.
@@ -31,3 +33,55 @@ class Pacer:
     def reset(self) -> None:
         """The next frame may go at once."""
         self._due_ns = None
+
+
+class CommandRate:
+    """Commands a second over the last ``window_ns``, to tell a controller that falls
+    behind its control rate. Pure: the caller passes the time.
+
+    Args:
+        rate_hz: the control rate the commands should keep.
+        window_ns: how far back to count.
+        tolerance: lagging is a rate more than this fraction below ``rate_hz``.
+    """
+
+    def __init__(
+        self, rate_hz: float, window_ns: int = 2_000_000_000, tolerance: float = 0.05
+    ) -> None:
+        if not rate_hz > 0:
+            raise ValueError(f"rate must be positive, got {rate_hz!r}")
+        self.rate_hz = rate_hz
+        self.window_ns = window_ns
+        self.tolerance = tolerance
+        self._stamps: deque[int] = deque()
+        self._since_ns: int | None = None
+
+    def note(self, now_ns: int) -> None:
+        """One command went out at ``now_ns``."""
+        if self._since_ns is None:
+            self._since_ns = now_ns
+        self._stamps.append(now_ns)
+        self._trim(now_ns)
+
+    def reset(self) -> None:
+        """Commanding stopped: the next window starts with the next command."""
+        self._stamps.clear()
+        self._since_ns = None
+
+    def rate(self, now_ns: int) -> float | None:
+        """Commands a second over the window ending at ``now_ns``; None until commands
+        have gone out for one whole window."""
+        if self._since_ns is None or now_ns - self._since_ns < self.window_ns:
+            return None
+        self._trim(now_ns)
+        return len(self._stamps) * 1e9 / self.window_ns
+
+    def lagging(self, now_ns: int) -> bool:
+        """Whether the rate is more than ``tolerance`` below ``rate_hz``."""
+        rate = self.rate(now_ns)
+        return rate is not None and rate < (1.0 - self.tolerance) * self.rate_hz
+
+    def _trim(self, now_ns: int) -> None:
+        stamps, start = self._stamps, now_ns - self.window_ns
+        while stamps and stamps[0] <= start:
+            stamps.popleft()

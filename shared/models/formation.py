@@ -194,3 +194,14 @@ class FormationStatus(Message):
     converged: bool = False
     reason: str = Field(default="", description="why the state is what it is")
     frame_seq: int | None = Field(default=None, ge=0)
+    command_rate_hz: float | None = Field(
+        default=None,
+        ge=0,
+        description="commands a second over the last 2 s; null until the controller has "
+        "commanded for a whole window (idle, or just started)",
+    )
+    lagging: bool = Field(
+        default=False,
+        description="command_rate_hz is more than 5 % below the control rate: the "
+        "controller falls behind (an overloaded host, or mocap frames missing)",
+    )

@@ -1,0 +1,103 @@
+"""The controllers of one process: one frame subscription, one pose board, one timer.
+
+``wingman controller --drone d1 --drone d2`` holds several drones' controllers in
+one process. Each keeps its own keys, liveliness token, assignment, failsafes,
+statistics and log lines; what they share is the work that does not depend on
+the drone: each ``MocapFrame`` is decoded once and put on one
+:class:`~services.controller.board.PoseBoard`, and one timer thread runs every
+controller's failsafe tick. A failure in one controller is logged with its
+drone's name and the others go on.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Sequence
+
+from services.controller.board import PoseBoard
+from services.controller.loop import TIMER_S, Clock, Controller
+from shared.bus import Bus
+from shared.fleet import Fleet
+from shared.models import FormationStatus, MocapFrame
+
+log = logging.getLogger("wingman.controller")
+
+
+class ControllerGroup:
+    """Several drones' controllers behind one session.
+
+    Args:
+        bus: the open session.
+        fleet: the fleet file.
+        drones: the slaves' ids.
+        clock_ns: monotonic clock (injected in tests).
+        wall_ns: wall clock for stamps.
+    """
+
+    def __init__(
+        self,
+        bus: Bus,
+        fleet: Fleet,
+        drones: Sequence[str],
+        *,
+        clock_ns: Clock = time.monotonic_ns,
+        wall_ns: Clock = time.time_ns,
+    ) -> None:
+        self.bus = bus
+        self.board = PoseBoard()
+        self._clock = clock_ns
+        self.controllers = [
+            Controller(bus, fleet, d, board=self.board, clock_ns=clock_ns, wall_ns=wall_ns)
+            for d in drones
+        ]
+        self._stop = threading.Event()
+        self._timer: threading.Thread | None = None
+
+    def start(self) -> None:
+        """Every controller's own subscriptions, then the shared frame and the timer."""
+        for controller in self.controllers:
+            controller.start()
+        self.bus.subscribe(self.bus.keys.mocap_frame(), MocapFrame, self.on_frame)
+        # Every drone's status matches; only the masters' are decoded, each once.
+        self.bus.subscribe(
+            self.bus.keys.formation_status("*"),
+            FormationStatus,
+            self.on_status,
+            only=lambda key: any(c.master_status_key == key for c in self.controllers),
+        )
+        self._timer = threading.Thread(target=self._run_timer, name="controller-timer", daemon=True)
+        self._timer.start()
+
+    def stop(self) -> None:
+        """Stop the timer and every controller."""
+        self._stop.set()
+        if self._timer is not None:
+            self._timer.join(timeout=2.0)
+        for controller in self.controllers:
+            controller.stop()
+
+    def on_frame(self, frame: MocapFrame) -> None:
+        """One frame for every controller: on the board once, then each one's tick."""
+        now = self._clock()
+        self.board.update(frame, now)
+        for controller in self.controllers:
+            try:
+                controller.on_board(now)
+            except Exception:
+                log.exception("%s: frame %d failed", controller.id, frame.frame_seq)
+
+    def on_status(self, status: FormationStatus) -> None:
+        """A master drone's status, for each controller that follows it."""
+        for controller in self.controllers:
+            if controller.master_status_key is not None:
+                controller.on_status(status)
+
+    def _run_timer(self) -> None:
+        while not self._stop.wait(TIMER_S):
+            for controller in self.controllers:
+                try:
+                    controller.tick(frame=False)
+                except Exception:
+                    log.exception("%s: timer tick failed", controller.id)
