@@ -1,0 +1,149 @@
+"""One controller process holding two drones, under ``wingman up --sim``: killed with
+SIGKILL while both fly, both drones hover (the gateways' command staleness), the
+launcher restarts the process, and both fly their formations again."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from services.client.swarm import Swarm
+from shared.bus import Bus, ZenohOptions
+from shared.fleet import Fleet
+from shared.models import FormationSpec
+from shared.models.sim_events import SimEvent
+from tests.e2e.test_up_sim import ps
+from tests.support.fleets import isolated_fleet
+from tests.support.procs import ROOT, env_for_child, wait_for, wingman_command
+
+pytestmark = pytest.mark.integration
+
+
+class Events:
+    """Every SimEvent, from a subscriber of this test's own."""
+
+    def __init__(self) -> None:
+        self.seen: list[SimEvent] = []
+        self.lock = threading.Lock()
+
+    def __call__(self, event: SimEvent) -> None:
+        with self.lock:
+            self.seen.append(event)
+
+    def first(self, body: str, kind: str, since_ns: int) -> SimEvent | None:
+        with self.lock:
+            return next(
+                (
+                    e
+                    for e in self.seen
+                    if e.body == body and e.kind == kind and e.stamp_ns > since_ns
+                ),
+                None,
+            )
+
+
+@pytest.fixture
+def pooled(tmp_path: Path) -> Iterator[tuple[Fleet, dict[str, str]]]:
+    fleet_file, fleet = isolated_fleet(tmp_path)
+    env = env_for_child({"WINGMAN_STATE_DIR": str(tmp_path / "state")})
+    (tmp_path / "project").mkdir()
+    log = open(tmp_path / "up.log", "wb")  # noqa: SIM115
+    up = subprocess.Popen(
+        wingman_command(
+            "up", "--sim", "--no-record", "--fleet", str(fleet_file), "--no-color",
+            "--drones-per-process", "2", "--project-directory", str(tmp_path / "project"),
+        ),
+        env=env, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
+    )  # fmt: skip
+    try:
+        yield fleet, env
+    finally:
+        up.send_signal(signal.SIGTERM)
+        try:
+            up.wait(60)
+        except subprocess.TimeoutExpired:
+            up.kill()
+            up.wait()
+        log.close()
+
+
+def test_a_killed_pooled_controller_takes_only_its_drones_down_and_comes_back(
+    pooled: tuple[Fleet, dict[str, str]], tmp_path: Path
+) -> None:
+    fleet, env = pooled
+    services = wait_for(lambda: ps(env).get("services"), timeout=60, what="the run state")
+    assert services["controller-g1"]["drones"] == ["d1", "d2"]
+    assert services["controller-d3"]["drones"] == ["d3"]
+    swarm = wait_for(lambda: _swarm(f"http://127.0.0.1:{fleet.api.port}"), 90, what="the API")
+    events = Events()
+    with Bus(ZenohOptions(connect=tuple(fleet.zenoh.connect))) as bus:
+        bus.subscribe(bus.keys.sim_events(), SimEvent, events)
+        assert swarm.wait_linked(timeout_s=60), (tmp_path / "up.log").read_text()[-3000:]
+        assert swarm.wait_flying(timeout_s=40, retry_s=3.0)
+
+        def fly(distance: float) -> int:
+            since = time.time_ns()
+            swarm.assign(
+                {
+                    d: FormationSpec(
+                        master="pointer", shape="rectangle", distance_m=distance,
+                        master_span_m=1.0, slave_span_m=1.0, side=side,
+                    )
+                    for d, side in (("d1", "left"), ("d2", "right"))
+                }
+            )  # fmt: skip
+            return since
+
+        since = fly(2.0)
+        assert swarm.wait_converged(timeout_s=60, drones=["d1", "d2"])
+        # A new formation: both move, and the process dies while they do.
+        before = ps(env)["services"]["controller-g1"]
+        since = fly(4.0)
+        for d in ("d1", "d2"):
+            wait_for(
+                lambda d=d: events.first(d, "pcmd_move", since),
+                20,
+                interval=0.01,
+                what=f"{d} moving",
+            )
+        killed_ns = time.time_ns()
+        os.kill(before["pid"], signal.SIGKILL)
+        hovers = {
+            d: wait_for(lambda d=d: events.first(d, "pcmd_hover", killed_ns), 10, what=f"{d} hover")
+            for d in ("d1", "d2")
+        }
+        hover_ms = {d: (e.stamp_ns - killed_ns) / 1e6 for d, e in hovers.items()}
+        print(f"hover after the kill: {hover_ms} ms")
+        # The gateways' staleness is 300 ms; a loaded CI machine gets a margin.
+        assert all(ms <= 1000 for ms in hover_ms.values()), hover_ms
+
+        def restarted() -> dict[str, Any] | None:
+            now = ps(env).get("services", {}).get("controller-g1", {})
+            new = now.get("pid") not in (None, before["pid"]) and now.get("state") == "running"
+            return now if new else None
+
+        after = wait_for(restarted, timeout=15, interval=0.05, what="controller-g1 restarted")
+        print(f"restarted after {after['started_at'] - killed_ns / 1e9:.2f} s")
+        assert after["started_at"] - killed_ns / 1e9 <= 3.0
+        for d in ("d1", "d2"):
+            wait_for(
+                lambda d=d: events.first(d, "pcmd_move", hovers[d].stamp_ns),
+                30,
+                what=f"{d} flying its formation again",
+            )
+        assert swarm.wait_converged(timeout_s=60, drones=["d1", "d2"])
+
+
+def _swarm(url: str) -> Swarm | None:
+    try:
+        return Swarm(url)
+    except Exception:  # the API is not up yet
+        return None
