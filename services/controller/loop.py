@@ -443,8 +443,8 @@ class Controller:
                     rate,
                     self._rate.rate_hz,
                 )
-            else:
-                log.info("%s: back at the control rate (%.1f commands/s)", self.id, rate or 0.0)
+            elif rate is not None:  # not after a pause in commanding: that is no recovery
+                log.info("%s: back at the control rate (%.1f commands/s)", self.id, rate)
         status = FormationStatus(
             drone=self.id,
             stamp_ns=self._wall(),

@@ -7,10 +7,10 @@ reads its navdata (UDP from its ``navdata_port``, 5554), and publishes
 ``wingman/drones/{id}/telemetry`` (:class:`Telemetry`) for every packet, and
 ``link: lost`` when navdata stops. Liveliness: ``gateway/{id}`` per drone.
 
-AT commands go out from local UDP port 5556 as the SDK's do (some firmwares
-expect it), or from an ephemeral port when 5556 is taken (several gateways on
-one host). ``--at-bind`` / ``--navdata-bind`` choose the local endpoints of a
-single drone. The sockets and the serving loop are in :mod:`.gateway`.
+AT commands go out from an ephemeral local UDP port (the AR.Drone answers on
+its navdata port whatever the AT source port, so several drones and gateways
+share one host without a fixed port); ``--at-bind`` / ``--navdata-bind`` choose
+the local endpoints of a single drone. The sockets and the serving loop are in :mod:`.gateway`.
 """
 
 from __future__ import annotations
@@ -60,8 +60,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         type=_bind,
         default=None,
         metavar="HOST:PORT",
-        help=f"local endpoint AT commands leave from (default: port {SDK_AT_PORT}, or an "
-        "ephemeral one if taken; 127.0.0.1 for a loopback drone)",
+        help=f"local endpoint AT commands leave from (default: an ephemeral port, e.g. "
+        f"{SDK_AT_PORT} as the SDK does; 127.0.0.1 for a loopback drone)",
     )
     parser.add_argument(
         "--navdata-bind",
@@ -77,11 +77,11 @@ def _sockets(
     drone: DroneConfig, args: argparse.Namespace, address: str
 ) -> tuple[socket.socket, socket.socket]:
     local = default_local_host(address)
-    at_host, at_port = args.at_bind if args.at_bind is not None else (local, SDK_AT_PORT)
+    at_host, at_port = args.at_bind if args.at_bind is not None else (local, 0)
     nav_host, nav_port = args.navdata_bind if args.navdata_bind is not None else (local, 0)
-    at_sock = bind_udp(at_host, at_port, fallback=args.at_bind is None)
+    at_sock = bind_udp(at_host, at_port)
     try:
-        nav_sock = bind_udp(nav_host, nav_port, fallback=False)
+        nav_sock = bind_udp(nav_host, nav_port)
     except OSError:
         at_sock.close()
         raise

@@ -1,17 +1,13 @@
-"""The gateway's UDP sockets: where they bind, with the SDK's port when free."""
+"""The gateway's UDP sockets: where they bind."""
 
 from __future__ import annotations
 
-import errno
 import ipaddress
-import logging
 import socket
 
 __all__ = ["bind_udp", "default_local_host", "parse_bind"]
 
-log = logging.getLogger("wingman.gateway.udp")
-
-#: The local port the SDK sends AT commands from (real drones expect it).
+#: The local port the SDK sends AT commands from (the drone does not require it).
 SDK_AT_PORT = 5556
 
 
@@ -42,20 +38,16 @@ def default_local_host(drone_address: str) -> str:
     return "127.0.0.1" if ipaddress.IPv4Address(drone_address).is_loopback else "0.0.0.0"
 
 
-def bind_udp(host: str, port: int, *, fallback: bool = True) -> socket.socket:
-    """A UDP socket bound to (host, port); if that port is taken and ``fallback``,
-    to an ephemeral port on ``host`` instead (logged).
+def bind_udp(host: str, port: int) -> socket.socket:
+    """A UDP socket bound to (host, port); port 0 is an ephemeral one.
 
     Raises:
-        OSError: it cannot be bound at all.
+        OSError: it cannot be bound (e.g. the port is taken).
     """
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         sock.bind((host, port))
-    except OSError as err:
-        if not fallback or port == 0 or err.errno not in (errno.EADDRINUSE, errno.EACCES):
-            sock.close()
-            raise
-        log.warning("UDP %s:%d is taken (%s); using an ephemeral port", host, port, err.strerror)
-        sock.bind((host, 0))
+    except OSError:
+        sock.close()
+        raise
     return sock

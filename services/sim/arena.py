@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 import math
+import selectors
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -196,6 +197,7 @@ class Arena:
         self._publish_snapshot()
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
+        self._selector: selectors.BaseSelector | None = None
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -213,11 +215,21 @@ class Arena:
         except OSError:
             close_all(opened)
             raise
+        # One readiness check a step for every drone's two ports, instead of two
+        # failing reads per drone (at 50 drones and 200 Hz, 20,000 syscalls a second).
+        self._selector = selectors.DefaultSelector()
+        for drone in opened:
+            at_sock, nav_sock = drone.sockets()
+            self._selector.register(at_sock, selectors.EVENT_READ, drone.read_at_port)
+            self._selector.register(nav_sock, selectors.EVENT_READ, drone.read_navdata_port)
         return self
 
     def close(self) -> None:
         """Stop the loop (if running) and close every socket."""
         self.stop()
+        if self._selector is not None:
+            self._selector.close()
+            self._selector = None
         close_all(list(self.drones.values()))
 
     def __enter__(self) -> Arena:
@@ -251,8 +263,9 @@ class Arena:
     def step(self) -> None:
         """Advance every body by one ``dt``: read UDP, run firmware and physics, send navdata."""
         t, dt = self.time_s, self.dt
-        for drone in self.drones.values():
-            drone.poll(t)
+        if self._selector is not None:
+            for key, _ in self._selector.select(0):
+                key.data(t)
         for drone in self.drones.values():
             drone.step(t, dt)
         for body in self.bodies.values():

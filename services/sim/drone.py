@@ -191,27 +191,48 @@ class SimDrone:
                 sock.close()
         self._at_sock = self._nav_sock = None
 
+    def sockets(self) -> tuple[socket.socket, socket.socket]:
+        """The open (AT, navdata) sockets, for a caller that waits on many drones at once.
+
+        Raises:
+            RuntimeError: the drone is not open.
+        """
+        if self._at_sock is None or self._nav_sock is None:
+            raise RuntimeError(f"{self.id} is not open")
+        return self._at_sock, self._nav_sock
+
     def poll(self, t: float) -> None:
         """Read every datagram waiting on both ports and act on it, at time ``t`` s."""
+        self.read_navdata_port(t)
+        self.read_at_port(t)
+
+    def read_navdata_port(self, t: float) -> None:
+        """Act on every datagram waiting on the navdata port, at time ``t`` s."""
         self._t = t
-        if self._nav_sock is not None:
-            for _ in range(MAX_READS):
-                try:
-                    _, sender = self._nav_sock.recvfrom(2048)
-                except (BlockingIOError, InterruptedError):
-                    break
-                except OSError:
-                    continue
-                self.handle_navdata_request(sender, t)
-        if self._at_sock is not None:
-            for _ in range(MAX_READS):
-                try:
-                    data, _ = self._at_sock.recvfrom(4096)
-                except (BlockingIOError, InterruptedError):
-                    break
-                except OSError:
-                    continue
-                self.handle_at(data, t)
+        if self._nav_sock is None:
+            return
+        for _ in range(MAX_READS):
+            try:
+                _, sender = self._nav_sock.recvfrom(2048)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                continue
+            self.handle_navdata_request(sender, t)
+
+    def read_at_port(self, t: float) -> None:
+        """Execute every datagram waiting on the AT port, at time ``t`` s."""
+        self._t = t
+        if self._at_sock is None:
+            return
+        for _ in range(MAX_READS):
+            try:
+                data, _ = self._at_sock.recvfrom(4096)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                continue
+            self.handle_at(data, t)
 
     # ------------------------------------------------------------------ input
 

@@ -51,7 +51,6 @@ def test_bind_helpers() -> None:
     assert default_local_host("192.168.1.1") == "0.0.0.0"
     with bind_udp("127.0.0.1", 0) as first:
         port = first.getsockname()[1]
-        with bind_udp("127.0.0.1", port) as second:  # taken: falls back to an ephemeral port
-            assert second.getsockname()[1] not in (0, port)
-        with pytest.raises(OSError):
-            bind_udp("127.0.0.1", port, fallback=False)
+        assert port != 0
+        with pytest.raises(OSError):  # taken: a clear error, no silent second choice
+            bind_udp("127.0.0.1", port)

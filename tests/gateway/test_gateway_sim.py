@@ -249,7 +249,7 @@ def test_three_drones_three_gateways(tmp_path: Path, zenoh_router: str, bus: Bus
                 log=tmp_path / "sim.log",
             )
         )
-        for d in drones:  # default binds: one may get local port 5556, the others fall back
+        for d in drones:  # default binds: every gateway's AT port is ephemeral
             stack.enter_context(start_gateway(path, d, tmp_path / f"gw-{d}.log"))
         side = Fleetside(bus, drones)
         stack.callback(side.close)
