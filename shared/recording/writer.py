@@ -22,13 +22,16 @@ Rotation: with a split size or duration, the recording is a numbered set of
 complete MCAP files (``run_000.mcap``, ``run_001.mcap``, ...); each part has its
 own header, ``wingman`` metadata, schemas, channels, summary and index.
 
-Derived channels: a ``BodyPose`` on the recorder's prefix also gives the
+Sampling: every payload is recorded, but each key's payloads are validated as
+their model at most ``sample_rate_hz`` times a second (by their own stamps),
+and always when a pose's ``tracked`` flag changes; between samples the stamp is
+read straight from the JSON (at 50 drones a recorder sees about 10,000
+payloads a second, and validating each was a third of its time). Derived
+channels: a validated ``BodyPose`` on the recorder's prefix also gives the
 Foxglove messages of :mod:`shared.recording.foxglove` (``/<prefix>/tf``,
 ``/<prefix>/scene``), written right after the pose into the same part, with the
-pose's ``log_time`` and ``publish_time``: at most ``derived_rate_hz`` times a
-second per body (by the poses' own stamps), and always when a body is lost or
-found again. Their schemas and channels are registered lazily per part like
-every other.
+pose's ``log_time`` and ``publish_time``. Their schemas and channels are
+registered lazily per part like every other.
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ import errno
 import json
 import logging
 import os
+import re
 import socket
 import threading
 import time
@@ -71,8 +75,8 @@ METADATA_NAME = "wingman"
 DEFAULT_CHUNK_SIZE = 1024 * 1024
 #: ...and at least this often, s.
 DEFAULT_FLUSH_INTERVAL_S = 1.0
-#: Derived Foxglove messages per body and second, at most (the poses keep their full rate).
-DEFAULT_DERIVED_RATE_HZ = 20.0
+#: Payloads validated (and poses derived for Foxglove) per key and second, at most.
+DEFAULT_SAMPLE_RATE_HZ = 20.0
 #: Bytes a message record adds to its payload inside a chunk (opcode, length,
 #: channel, sequence, two times) and in its message index entry.
 MESSAGE_OVERHEAD = 1 + 8 + 2 + 4 + 8 + 8 + 16
@@ -105,6 +109,21 @@ def parse_json(payload: bytes) -> object:
     return json.loads(payload, parse_constant=_not_json_constant)
 
 
+_STAMP_PATTERNS: dict[str, re.Pattern[bytes]] = {}
+
+
+def _stamp_in(payload: bytes, name: str | None) -> int | None:
+    """The first ``"name":<digits>`` of a JSON payload, read without parsing it (a
+    model's own stamp comes before any nested one: pydantic writes fields in order)."""
+    if name is None:
+        return None
+    pattern = _STAMP_PATTERNS.get(name)
+    if pattern is None:
+        pattern = _STAMP_PATTERNS[name] = re.compile(rb'"' + name.encode() + rb'":(\d{1,20})[,}]')
+    found = pattern.search(payload)
+    return int(found.group(1)) if found else None
+
+
 def _valid_time(value: object) -> bool:
     return type(value) is int and 0 <= value < _MAX_U64
 
@@ -116,8 +135,8 @@ class RecorderStats:
     written: Counter[str] = field(default_factory=Counter)
     #: Payloads that were not JSON: not recorded.
     skipped: Counter[str] = field(default_factory=Counter)
-    #: JSON payloads on a known key that did not validate as its model: recorded
-    #: as they were, with publish_time = log_time.
+    #: Sampled JSON payloads on a known key that did not validate as their model:
+    #: recorded as they were, with publish_time = log_time.
     invalid: Counter[str] = field(default_factory=Counter)
     #: Every file part opened, in order.
     parts: list[Path] = field(default_factory=list)
@@ -177,8 +196,8 @@ class FlightRecorder:
             that a power cut loses little more than a crash.
         compression: of the chunks.
         clock: monotonic seconds, for the flush timer.
-        derived_rate_hz: most derived Foxglove messages per body and second;
-            None derives every pose.
+        sample_rate_hz: most payloads validated per key and second (a validated
+            pose also gives its derived Foxglove messages); None validates every one.
     """
 
     def __init__(
@@ -195,7 +214,7 @@ class FlightRecorder:
         fsync: bool = True,
         compression: CompressionType = CompressionType.ZSTD,
         clock: Callable[[], float] = time.monotonic,
-        derived_rate_hz: float | None = DEFAULT_DERIVED_RATE_HZ,
+        sample_rate_hz: float | None = DEFAULT_SAMPLE_RATE_HZ,
     ) -> None:
         if chunk_size <= 0:
             raise ValueError(f"chunk_size must be positive, got {chunk_size}")
@@ -221,14 +240,15 @@ class FlightRecorder:
         self._clock = clock
         self._lock = threading.RLock()
         self._models: dict[str, type[BaseModel] | None] = {}
+        self._stamp_names: dict[type[BaseModel], str | None] = {}
         self._last_flush = clock()
         self._part: _Part | None = None
         self._closed = False
-        if derived_rate_hz is not None and not derived_rate_hz > 0:
-            raise ValueError(f"derived_rate_hz must be positive, got {derived_rate_hz}")
-        self._derived_period_ns = 0 if derived_rate_hz is None else round(1e9 / derived_rate_hz)
-        #: per body: (stamp_ns the next derived pose is due, tracked of the last derived)
-        self._derived_due: dict[str, tuple[int, bool]] = {}
+        if sample_rate_hz is not None and not sample_rate_hz > 0:
+            raise ValueError(f"sample_rate_hz must be positive, got {sample_rate_hz}")
+        self._sample_period_ns = 0 if sample_rate_hz is None else round(1e9 / sample_rate_hz)
+        #: per key: (stamp_ns the next sample is due, tracked flag of the last sample)
+        self._sample_due: dict[str, tuple[int, bool | None]] = {}
         self._open_part(0)
         if fsync:
             self._syncer = _BackgroundSync()
@@ -276,15 +296,25 @@ class FlightRecorder:
             if self._closed:
                 raise RuntimeError("the recorder is closed")
             model = self._model_for(key)
-            parsed = self._parse(key, model, payload)
-            if parsed is False:
-                self.stats.skipped[key] += 1
-                return False
-            stamp, message = parsed
+            stamp: object = None
+            message: BaseModel | None = None
+            sampled = True
+            if model is not None and payload[:1] == b"{" and payload[-1:] == b"}":
+                stamp = _stamp_in(payload, self._stamp_name(model))
+                tracked = (b'"tracked":true' in payload) if model is BodyPose else None
+                sampled = self._sample_now(key, stamp, tracked)
+            if sampled:
+                parsed = self._parse(key, model, payload)
+                if parsed is False:
+                    self.stats.skipped[key] += 1
+                    return False
+                stamp, message = parsed
+                if message is not None:
+                    self._note_sample(key, message, stamp)
             if publish_time_ns is None:
                 publish_time_ns = stamp if _valid_time(stamp) else log_time_ns
             derived: list[DerivedMessage] = []
-            if isinstance(message, BodyPose) and self._derive_now(message):
+            if isinstance(message, BodyPose):
                 derived = derived_messages(message, self.keys.prefix)
             size = len(payload) + sum(len(d.data) + MESSAGE_OVERHEAD for d in derived)
             self._rotate_if_due(log_time_ns, size)
@@ -298,19 +328,36 @@ class FlightRecorder:
             self.flush_if_due()
             return True
 
-    def _derive_now(self, pose: BodyPose) -> bool:
-        """Whether this pose gets its derived messages: the body's first, one whose
-        tracking changed, or one that is due. Deadlines advance by one period (less a
-        tenth for jitter), so 120 Hz poses thinned to 20 Hz give 20, not 17."""
-        period = self._derived_period_ns
-        last = self._derived_due.get(pose.body)
-        if last is not None and last[1] == pose.tracked and pose.stamp_ns < last[0] - period // 10:
-            return False
-        due = pose.stamp_ns + period
-        if last is not None and last[1] == pose.tracked and pose.stamp_ns - last[0] < period:
-            due = last[0] + period
-        self._derived_due[pose.body] = (due, pose.tracked)
-        return True
+    def _sample_now(self, key: str, stamp: object, tracked: bool | None) -> bool:
+        """Whether this payload is validated: yes unless the key's last valid sample is
+        recent (its stamp within one period before this one's, less a tenth for jitter)
+        and of the same tracking. Deadlines advance by one period, so 120 Hz poses
+        sampled at 20 Hz give 20, not 17; a stamp out of order, or none, is sampled."""
+        last = self._sample_due.get(key)
+        if self._sample_period_ns == 0 or last is None or last[1] != tracked:
+            return True
+        if not _valid_time(stamp):
+            return True
+        assert isinstance(stamp, int)
+        period = self._sample_period_ns
+        return not (last[0] - period <= stamp < last[0] - period // 10)
+
+    def _note_sample(self, key: str, message: BaseModel, stamp: object) -> None:
+        """A payload validated: the key's next sample is due one period on."""
+        if not _valid_time(stamp):
+            return
+        assert isinstance(stamp, int)
+        tracked = message.tracked if isinstance(message, BodyPose) else None
+        last = self._sample_due.get(key)
+        period = self._sample_period_ns
+        on_time = last is not None and last[1] == tracked and 0 <= stamp - last[0] < period
+        self._sample_due[key] = (last[0] + period if on_time else stamp + period, tracked)
+
+    def _stamp_name(self, model: type[BaseModel]) -> str | None:
+        name = self._stamp_names.get(model, "")
+        if name == "":
+            name = self._stamp_names[model] = stamp_field(model)
+        return name
 
     def _add(
         self,
@@ -386,13 +433,14 @@ class FlightRecorder:
         return channel_id
 
     def _account(self, part: _Part, added: int) -> None:
-        """Keep track of the bytes in the open chunk (the Writer may just have closed it)."""
-        position = part.file.tell()
-        if position != part.written_to:
-            part.written_to = position
-            part.pending = 0
-        else:
-            part.pending += added
+        """Keep track of the bytes in the open chunk. The Writer closes a chunk only once
+        it outgrows ``chunk_size``, so only then can the stream have moved."""
+        part.pending += added
+        if part.pending >= self._chunk_size:
+            position = part.file.tell()
+            if position != part.written_to:
+                part.written_to = position
+                part.pending = 0
 
     # -- flushing -----------------------------------------------------------------
 

@@ -180,7 +180,7 @@ def test_validation_is_not_vacuous() -> None:
 
 def test_read_messages_leaves_derived_channels_out_unless_asked(tmp_path: Path) -> None:
     path = tmp_path / "run.mcap"
-    write(path, [pose("d1", 0), pose("d1", 1)], derived_rate_hz=None)
+    write(path, [pose("d1", 0), pose("d1", 1)], sample_rate_hz=None)
     with Recording(path) as recording:
         assert {TF, SCENE} <= set(recording.channels())
     assert not any(is_derived_topic(m.key) for m in read_messages(path))
@@ -212,7 +212,7 @@ def test_an_invalid_pose_payload_derives_nothing(tmp_path: Path) -> None:
 
 def test_each_part_of_a_split_recording_has_its_own_foxglove_schemas(tmp_path: Path) -> None:
     base = tmp_path / "run.mcap"
-    write(base, [pose("d1", i) for i in range(8)], split_duration_s=0.025, derived_rate_hz=None)
+    write(base, [pose("d1", i) for i in range(8)], split_duration_s=0.025, sample_rate_hz=None)
     parts = recording_parts(base)
     assert len(parts) >= 3
     for part in parts:
@@ -228,7 +228,7 @@ def test_derived_channels_are_thinned_per_body_but_every_pose_is_kept(tmp_path: 
     lost body is derived at once, whatever the rate."""
     keys = Keys()
     path = tmp_path / "run.mcap"
-    with FlightRecorder(path, keys=keys, fsync=False, derived_rate_hz=20.0) as rec:
+    with FlightRecorder(path, keys=keys, fsync=False, sample_rate_hz=20.0) as rec:
         for i in range(120):
             for body in ("d1", "d2"):
                 p = pose(body, i).model_copy(update={"stamp_ns": T0 + i * 8_333_333})
