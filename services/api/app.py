@@ -124,6 +124,7 @@ def create_app(fleet: Fleet, settings: ApiSettings, *, live: Live | None = None)
         description="Mutating routes need `Authorization: Bearer <token>` when the API has a "
         'token. Every error body is `{"detail": [{"loc", "msg", "type"}]}`.',
         lifespan=lifespan,
+        docs_url=None,  # served by routes.page, from local assets
     )
     http_errors.install(app)
     if settings.cors_origins:
@@ -141,8 +142,10 @@ def create_app(fleet: Fleet, settings: ApiSettings, *, live: Live | None = None)
         routes.fleet,
         routes.audit,
         routes.stream,
+        routes.goals,
     ):
         v1.include_router(module.router)
     app.include_router(v1)
     app.include_router(routes.health.router)
+    routes.page.install(app)
     return app

@@ -66,12 +66,14 @@ class DroneService:
             raise UnknownDroneError(drone, [d.id for d in self.fleet.drones])
         return self._view(drone, self._snapshot())
 
-    def fleet_view(self) -> FleetOut:
+    def fleet_view(self, *, token_required: bool) -> FleetOut:
         return FleetOut(
             drones=list(self.fleet.drones),
             bodies=list(self.fleet.bodies),
             services=services_in(self._snapshot(), self._keys),
             zenoh_ready=self._ready(),
+            control=self.fleet.control,
+            token_required=token_required,
         )
 
     def _view(self, drone: str, snap: Snapshot) -> DroneOut:

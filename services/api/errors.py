@@ -228,6 +228,32 @@ class NotConnectedError(UnavailableError):
         super().__init__((), f"cannot {what}: the Zenoh session is not up; nothing was sent")
 
 
+class GatewayDownError(UnavailableError):
+    """A command to a drone whose gateway holds no liveliness token: no one would fly it."""
+
+    code = "gateway_down"
+
+    def __init__(self, drone: str, mode: str, loc: Loc = ("path", "drone")) -> None:
+        self.drone = drone
+        super().__init__(
+            loc, f"cannot send '{mode}': the gateway of {drone} is not running; nothing was sent"
+        )
+
+
+class LinkLostError(UnavailableError):
+    """A command to a drone whose gateway reports its link lost (no navdata)."""
+
+    code = "link_lost"
+
+    def __init__(self, drone: str, mode: str, loc: Loc = ("path", "drone")) -> None:
+        self.drone = drone
+        super().__init__(
+            loc,
+            f"cannot send '{mode}': link lost to {drone} (its gateway hears no navdata); "
+            "nothing was sent",
+        )
+
+
 class StoreWriteError(UnavailableError):
     """A write to the SQLite store failed and was rolled back."""
 

@@ -20,7 +20,13 @@ from typing import Literal
 
 from services.api import formation_graph as fg
 from services.api.commands import CommandService
-from services.api.errors import NoAssignmentError, NotConnectedError, UnknownDroneError
+from services.api.errors import (
+    NoAssignmentError,
+    NotConnectedError,
+    UnavailableError,
+    UnknownDroneError,
+)
+from services.api.goals import goals_of, poses_of
 from services.api.live import Live
 from services.api.metrics import ApiMetrics
 from services.api.schemas import (
@@ -161,8 +167,8 @@ class FormationService:
     def _clear_live(self, drone: str, actor: str) -> None:
         try:
             self._commands.send(drone, "hover", actor=actor)
-        except NotConnectedError:
-            log.error("'%s' cleared but its hover command could not be sent", drone)
+        except UnavailableError as err:  # Zenoh down, or no gateway to fly the drone
+            log.error("'%s' cleared but its hover command could not be sent: %s", drone, err)
         self._live.publish_clear(drone)
 
     def _preview(self, plan: fg.Plan, actor: str) -> dict[str, FormationAssignment | None]:
@@ -219,6 +225,9 @@ class FormationService:
             changes=changes,
             warnings=[WarningOut(loc=list(w.loc), msg=w.message) for w in plan.warnings],
             graph=graph_out(after, self.rules),
+            goals=goals_of(
+                ((d, a.spec) for d, a in after.items()), poses_of(self._live.state.snapshot())
+            ),
         )
 
 

@@ -7,7 +7,8 @@ and ``/readyz`` says when Zenoh is up. Once up it
 
 * holds the liveliness token ``{prefix}/alive/api/{instance}``;
 * subscribes to ``bodies/*/pose``, ``drones/*/telemetry``,
-  ``drones/*/formation/status`` and to the liveliness tokens ``alive/**``;
+  ``drones/*/formation/status``, ``drones/*/cmd`` (counted, for the commands a
+  second of each drone) and to the liveliness tokens ``alive/**``;
 * serves the queryable ``formations/**`` from the current assignments, so that
   a controller that starts late gets its assignment by asking;
 * republishes every current assignment (``put`` on ``formations/{drone}``).
@@ -26,6 +27,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Generic, Protocol, TypeVar
@@ -65,6 +67,8 @@ class Snapshot:
     statuses: dict[str, Seen[FormationStatus]]
     #: liveliness key -> when it was first seen alive (monotonic ns)
     alive: dict[str, int]
+    #: drone -> FlightCommands heard on its command key in the last second
+    command_rates: dict[str, float] = field(default_factory=dict)
 
 
 class LiveState:
@@ -77,6 +81,7 @@ class LiveState:
         self._telemetry: dict[str, Seen[Telemetry]] = {}
         self._statuses: dict[str, Seen[FormationStatus]] = {}
         self._alive: dict[str, int] = {}
+        self._commands: dict[str, deque[int]] = {}
 
     def on_pose(self, pose: BodyPose) -> None:
         with self._lock:
@@ -89,6 +94,12 @@ class LiveState:
     def on_status(self, status: FormationStatus) -> None:
         with self._lock:
             self._statuses[status.drone] = Seen(status, self._clock())
+
+    def on_command(self, command: FlightCommand) -> None:
+        with self._lock:
+            heard = self._commands.setdefault(command.drone, deque())
+            heard.append(self._clock())
+            _forget_before(heard, heard[-1] - _RATE_WINDOW_NS)
 
     def on_alive(self, key: str, alive: bool) -> None:
         with self._lock:
@@ -103,13 +114,28 @@ class LiveState:
 
     def snapshot(self) -> Snapshot:
         with self._lock:
+            now = self._clock()
+            for heard in self._commands.values():
+                _forget_before(heard, now - _RATE_WINDOW_NS)
             return Snapshot(
-                now_ns=self._clock(),
+                now_ns=now,
                 poses=dict(self._poses),
                 telemetry=dict(self._telemetry),
                 statuses=dict(self._statuses),
                 alive=dict(self._alive),
+                command_rates={
+                    d: len(heard) * 1e9 / _RATE_WINDOW_NS for d, heard in self._commands.items()
+                },
             )
+
+
+#: the window of :attr:`Snapshot.command_rates`, ns
+_RATE_WINDOW_NS = 1_000_000_000
+
+
+def _forget_before(heard: deque[int], oldest_ns: int) -> None:
+    while heard and heard[0] < oldest_ns:
+        heard.popleft()
 
 
 class Live(Protocol):
@@ -267,6 +293,7 @@ class ZenohLive:
         bus.subscribe(keys.body_pose("*"), BodyPose, self.state.on_pose)
         bus.subscribe(keys.telemetry("*"), Telemetry, self.state.on_telemetry)
         bus.subscribe(keys.formation_status("*"), FormationStatus, self.state.on_status)
+        bus.subscribe(keys.command("*"), FlightCommand, self.state.on_command)
 
         def on_token(sample: zenoh.Sample) -> None:
             self.state.on_alive(str(sample.key_expr), sample.kind == zenoh.SampleKind.PUT)

@@ -6,7 +6,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from shared.fleet import BodyConfig, DroneConfig
+from shared.fleet import BodyConfig, ControlConfig, DroneConfig
 from shared.models import (
     BodyPose,
     FlightCommand,
@@ -16,7 +16,7 @@ from shared.models import (
     Side,
     Telemetry,
 )
-from shared.models.base import BodyId
+from shared.models.base import BodyId, Vec3
 
 
 class Out(BaseModel):
@@ -93,6 +93,18 @@ class ChangeOut(Out):
     )
 
 
+class GoalOut(Out):
+    """One slave's goal segment p1 -> p2 (m, world ENU), from its master's latest pose."""
+
+    drone: str
+    master: str
+    segment: tuple[Vec3, Vec3] = Field(description="the goal p1 -> p2, m, world ENU")
+    master_segment: tuple[Vec3, Vec3] = Field(
+        description="the master's O -> p it was computed from, m, world ENU"
+    )
+    master_frame_seq: int = Field(ge=0, description="the frame of the master's pose")
+
+
 class FormationPlanOut(Out):
     """The result of a batch, or of a dry run."""
 
@@ -101,6 +113,11 @@ class FormationPlanOut(Out):
     changes: list[ChangeOut]
     warnings: list[WarningOut]
     graph: FormationGraph
+    goals: list[GoalOut] = Field(
+        default_factory=list,
+        description="every slave's goal in the resulting graph, from its master's latest "
+        "tracked pose (a slave whose master is not tracked has none)",
+    )
 
 
 # --- drones -------------------------------------------------------------------------------
@@ -143,9 +160,13 @@ class DroneOut(Out):
 
 
 class CommandOut(Out):
-    """The commands sent."""
+    """The commands sent, and the drones of a fleet command that were not sent one."""
 
     sent: list[FlightCommand]
+    not_sent: list[ErrorItem] = Field(
+        default_factory=list,
+        description="each drone refused and why (its gateway is not running, or link lost)",
+    )
 
 
 class FleetOut(Out):
@@ -155,6 +176,8 @@ class FleetOut(Out):
     bodies: list[BodyConfig]
     services: list[ServiceOut]
     zenoh_ready: bool
+    control: ControlConfig = Field(description="the fleet's control defaults (tolerances, ...)")
+    token_required: bool = Field(description="mutating routes need a bearer token")
 
 
 # --- health -------------------------------------------------------------------------------

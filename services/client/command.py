@@ -36,7 +36,11 @@ def run(args: argparse.Namespace) -> int:
     failed = 0
     try:
         if args.all:
-            sent = client.post(f"/api/v1/fleet/{mode}")["sent"]
+            answer = client.post(f"/api/v1/fleet/{mode}")
+            sent = answer["sent"]
+            for refused in answer.get("not_sent", []):
+                print(f"{name}: {refused['msg']}", file=sys.stderr)
+                failed += 1
         else:
             sent = []
             for drone in args.drones:

@@ -11,7 +11,7 @@ import pytest
 
 from shared.bus import Bus, ZenohOptions
 from shared.models import FormationAssignment
-from tests.support.api import TOKEN, api_process, http, write_fleet
+from tests.support.api import TOKEN, api_process, gateways_alive, http, write_fleet
 from tests.support.procs import ROOT, env_for_child, wait_for, wingman_command
 
 pytestmark = pytest.mark.integration
@@ -34,7 +34,10 @@ def test_a_restart_keeps_every_assignment_and_the_audit_log(
         {"drone": "d2", "spec": {"master": "d1", "shape": "square"}},
         {"drone": "d3", "spec": {"master": "d1", "shape": "square", "side": "right"}},
     ]
-    with api_process(tmp_path, fleet_file, instance="first") as api:
+    with (
+        api_process(tmp_path, fleet_file, instance="first") as api,
+        gateways_alive(zenoh_router, api.base, ("d3",)),  # so that the clear's hover is sent
+    ):
         status, _ = http("PUT", api.base + "/api/v1/formations", items, token=TOKEN)
         assert status == 200
         status, _ = http("DELETE", api.base + "/api/v1/formations/d3", token=TOKEN)
@@ -80,8 +83,11 @@ def wingman(*args: str, token: str | None = TOKEN, url: str) -> subprocess.Compl
     )
 
 
-def test_the_cli_clients(tmp_path: Path, fleet_file: Path) -> None:
-    with api_process(tmp_path, fleet_file) as api:
+def test_the_cli_clients(tmp_path: Path, fleet_file: Path, zenoh_router: str) -> None:
+    with (
+        api_process(tmp_path, fleet_file) as api,
+        gateways_alive(zenoh_router, api.base, ("d1", "d2", "d3")),  # d4's is not running
+    ):
         url = api.base
         done = wingman(
             "formation", "set", "d2", "--master", "pointer", "--shape", "square", url=url
@@ -132,8 +138,12 @@ def test_the_cli_clients(tmp_path: Path, fleet_file: Path) -> None:
         assert done.returncode == 0 and "d1: formation cleared" in done.stdout
 
         done = wingman("land", "--all", url=url)
-        assert done.returncode == 0
-        assert [line.split(":")[0] for line in done.stdout.splitlines()] == ["d1", "d2", "d3", "d4"]
+        assert done.returncode == 1
+        assert [line.split(":")[0] for line in done.stdout.splitlines()] == ["d1", "d2", "d3"]
+        assert "the gateway of d4 is not running; nothing was sent" in done.stderr
+        done = wingman("land", "d4", url=url)
+        assert done.returncode == 1 and "HTTP 503" in done.stderr
+        assert "the gateway of d4 is not running" in done.stderr
         done = wingman("takeoff", "d1", "d9", url=url)
         assert done.returncode == 1 and "d1: takeoff sent" in done.stdout
         assert "no drone 'd9'" in done.stderr
@@ -147,14 +157,17 @@ def test_the_cli_clients(tmp_path: Path, fleet_file: Path) -> None:
 
 
 def test_schemathesis_finds_no_server_error_and_no_schema_break(
-    tmp_path: Path, fleet_file: Path
+    tmp_path: Path, fleet_file: Path, zenoh_router: str
 ) -> None:
     cli = Path(sys.executable).with_name("schemathesis")
     if not cli.exists():
         pytest.fail(
             f"schemathesis is not installed next to {sys.executable}: pip install -e .[dev]"
         )
-    with api_process(tmp_path, fleet_file) as api:
+    with (
+        api_process(tmp_path, fleet_file) as api,
+        gateways_alive(zenoh_router, api.base, ("d1", "d2", "d3", "d4")),
+    ):
         command: list[Any] = [
             str(cli),
             "run",

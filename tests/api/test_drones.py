@@ -7,7 +7,7 @@ from typing import Any
 import pytest
 
 from services.api.live import LiveState, MemoryLive
-from shared.models import FormationStatus, Telemetry
+from shared.models import FlightCommand, FormationStatus, Telemetry
 from tests.support.api import Harness, pose, problems
 
 S = 1_000_000_000
@@ -126,3 +126,50 @@ def test_without_zenoh_nothing_is_reported_sent(api: Harness) -> None:
         assert kind == "not_connected" and "the Zenoh session is not up; nothing was sent" in msg
     assert api.live.commands == []
     assert api.client.get("/api/v1/audit").json() == []
+
+
+def test_a_drone_whose_gateway_is_not_running_is_sent_nothing(make_api: Any) -> None:
+    with make_api(gateways=False) as api:
+        [(loc, msg, kind)] = problems(api.client.post("/api/v1/drones/d1/land"), 503)
+        assert (loc, kind) == (("path", "drone"), "gateway_down")
+        assert msg == "cannot send 'land': the gateway of d1 is not running; nothing was sent"
+        # a fleet command that no drone can take is refused, each drone named
+        found = problems(api.client.post("/api/v1/fleet/emergency"), 503)
+        assert [(loc, kind) for loc, _, kind in found] == [
+            (("fleet", d), "gateway_down") for d in ("d1", "d2", "d3", "d4")
+        ]
+        assert api.live.commands == [] and api.client.get("/api/v1/audit").json() == []
+
+
+def test_a_drone_whose_link_is_lost_is_sent_nothing(api: Harness) -> None:
+    api.live.state.on_telemetry(Telemetry(drone="d2", stamp_ns=1, link="lost"))
+    [(_loc, msg, kind)] = problems(api.client.post("/api/v1/drones/d2/hover"), 503)
+    assert kind == "link_lost" and "link lost to d2" in msg and "nothing was sent" in msg
+    api.live.state.on_telemetry(Telemetry(drone="d2", stamp_ns=2, link="ok"))
+    assert api.client.post("/api/v1/drones/d2/hover").status_code == 200
+
+
+def test_a_fleet_command_goes_to_every_drone_that_can_take_it(api: Harness) -> None:
+    api.live.state.on_alive("wingman/alive/gateway/d3", False)
+    r = api.client.post("/api/v1/fleet/land")
+    assert r.status_code == 200
+    body = r.json()
+    assert [c["drone"] for c in body["sent"]] == ["d1", "d2", "d4"]
+    assert body["not_sent"] == [
+        {
+            "loc": ["fleet", "d3"],
+            "msg": "cannot send 'land': the gateway of d3 is not running; nothing was sent",
+            "type": "gateway_down",
+        }
+    ]
+    assert [c.drone for c in api.live.commands] == ["d1", "d2", "d4"]
+
+
+def test_commands_a_second_are_counted_per_drone(clock: Clock) -> None:
+    state = LiveState(clock=clock)
+    for seq in range(30):
+        state.on_command(FlightCommand(drone="d1", seq=seq, stamp_ns=1, mode="hover", source="t"))
+        clock.now += S // 30
+    assert state.snapshot().command_rates == {"d1": 30.0}
+    clock.now += S
+    assert state.snapshot().command_rates == {"d1": 0.0}

@@ -41,6 +41,14 @@ def sync(api: Harness, got: list[Any], key: str, probe: Any) -> None:
     got.clear()
 
 
+def gateways_up(api: Harness, bus: Bus, drones: tuple[str, ...]) -> None:
+    """Hold the gateway tokens of ``drones`` on ``bus`` until the API has heard them."""
+    for drone in drones:
+        bus.alive("gateway", drone)
+    wanted = {bus.keys.alive("gateway", d) for d in drones}
+    wait_for(lambda: wanted <= set(api.live.state.snapshot().alive), what="the gateways' tokens")
+
+
 @pytest.fixture
 def live_api(zenoh_router: str, tmp_path: Path) -> Iterator[Harness]:
     live = ZenohLive(ZenohOptions(connect=(zenoh_router,)), "itest", retry_interval_s=0.1)
@@ -71,6 +79,7 @@ def test_a_late_subscriber_gets_it_from_the_queryable(live_api: Harness, zenoh_r
 
 
 def test_a_delete_is_a_hover_and_a_zenoh_delete(live_api: Harness, bus: Bus) -> None:
+    gateways_up(live_api, bus, ("d3",))
     live_api.client.put("/api/v1/formations/d3", json=SQUARE)
     kinds: list[tuple[str, zenoh.SampleKind]] = []
     commands: list[FlightCommand] = []
@@ -93,6 +102,7 @@ def test_commands_go_out_on_the_bus(live_api: Harness, bus: Bus) -> None:
     bus.subscribe(bus.keys.command("*"), FlightCommand, commands.append)
     probe = FlightCommand(drone="probe", seq=0, stamp_ns=0, mode="hover", source="test")
     sync(live_api, commands, bus.keys.command("probe"), probe)
+    gateways_up(live_api, bus, ("d1", "d2", "d3", "d4"))
     assert live_api.client.post("/api/v1/fleet/emergency").status_code == 200
     ours = lambda: [c for c in commands if c.source == "api"]  # noqa: E731
     wait_for(lambda: len(ours()) >= 4, what="emergency to every drone")

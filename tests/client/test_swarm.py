@@ -9,7 +9,7 @@ import pytest
 from services.client.swarm import Swarm
 from shared.bus import Bus, ZenohOptions
 from shared.models import FlightCommand, FormationAssignment, FormationSpec, FormationStatus
-from tests.support.api import TOKEN, api_process, write_fleet
+from tests.support.api import TOKEN, api_process, gateways_alive, write_fleet
 from tests.support.procs import wait_for
 
 pytestmark = pytest.mark.integration
@@ -24,7 +24,10 @@ def test_group_and_single_calls_share_names(tmp_path: Path, zenoh_router: str) -
     with Bus(ZenohOptions(connect=(zenoh_router,))) as bus:
         bus.subscribe(bus.keys.command("*"), FlightCommand, commands.append)
         bus.subscribe(bus.keys.formation("*"), FormationAssignment, assignments.append)
-        with api_process(tmp_path, fleet_file) as api:
+        with (
+            api_process(tmp_path, fleet_file) as api,
+            gateways_alive(zenoh_router, api.base, ("d1", "d2", "d3")),
+        ):
             swarm = Swarm(api.base, TOKEN)
             assert [d.id for d in swarm] == ["d1", "d2", "d3"]
 

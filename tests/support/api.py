@@ -123,6 +123,25 @@ def api_process(
         yield ApiProcess(base=base, port=port, log=log)
 
 
+@contextlib.contextmanager
+def gateways_alive(endpoint: str, base: str, drones: tuple[str, ...]) -> Iterator[None]:
+    """Hold the gateway tokens of ``drones`` on the router at ``endpoint`` (so that the API
+    at ``base`` sends them commands) until the block ends; it starts once the API has
+    heard them."""
+    from shared.bus import Bus, ZenohOptions
+
+    with Bus(ZenohOptions(connect=(endpoint,))) as bus:
+        for drone in drones:
+            bus.alive("gateway", drone)
+
+        def heard() -> bool:
+            services = http("GET", base + "/api/v1/fleet")[1]["services"]
+            return {s["id"] for s in services if s["role"] == "gateway"} >= set(drones)
+
+        wait_for(heard, what=f"the API hears the gateway tokens of {', '.join(drones)}")
+        yield
+
+
 @dataclass
 class Harness:
     """A running app (lifespan started): its client, its Live, its fleet and settings."""
@@ -143,9 +162,14 @@ def app_harness(
     fleet: Fleet | None = None,
     token: str | None = None,
     live: Any = None,
+    gateways: bool = True,
     **settings: Any,
 ) -> Iterator[Harness]:
-    """The app on ``fleet`` with its db at ``db_path``; a MemoryLive unless ``live`` is given."""
+    """The app on ``fleet`` with its db at ``db_path``; a MemoryLive unless ``live`` is given.
+
+    With ``gateways`` (the default) the MemoryLive made here has heard every drone's
+    gateway token, so that commands are sent; without, none.
+    """
     from fastapi.testclient import TestClient
 
     from services.api.app import create_app
@@ -154,6 +178,9 @@ def app_harness(
 
     fleet = fleet or make_fleet()
     the_live = live if live is not None else MemoryLive()
+    if gateways and live is None:
+        for drone in fleet.drones:
+            the_live.state.on_alive(the_live.keys.alive("gateway", drone.id), True)
     config = ApiSettings(db_path=db_path, token=token, **settings)
     app = create_app(fleet, config, live=the_live)
     with TestClient(app) as client:

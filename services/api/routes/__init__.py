@@ -1,5 +1,5 @@
 """One router per resource."""
 
-from services.api.routes import audit, drones, fleet, formations, health, stream
+from services.api.routes import audit, drones, fleet, formations, goals, health, page, stream
 
-__all__ = ["audit", "drones", "fleet", "formations", "health", "stream"]
+__all__ = ["audit", "drones", "fleet", "formations", "goals", "health", "page", "stream"]

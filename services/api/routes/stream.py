@@ -6,7 +6,12 @@ a second (the server's ``api.stream_rate_hz`` caps it). A frame with nothing
 new is not sent. Frames look like::
 
     {"type": "frame", "stamp_ns": ..., "poses": [BodyPose, ...],
-     "telemetry": [Telemetry, ...], "statuses": [FormationStatus, ...]}
+     "telemetry": [Telemetry, ...], "statuses": [FormationStatus, ...],
+     "goals": [GoalOut, ...], "commands_per_s": {drone: float, ...}}
+
+``goals`` and ``commands_per_s`` are whole each frame: every assigned slave's
+goal segment from its master's latest pose (``/api/v1/goals``), and the
+FlightCommands a second the API heard on each drone's command key.
 """
 
 from __future__ import annotations
@@ -19,7 +24,9 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Query, WebSocket, WebSocketDisconnect
 
 from services.api.deps import Context
+from services.api.goals import goals_of, poses_of
 from services.api.live import Seen, Snapshot
+from shared.models import FormationAssignment
 
 router = APIRouter(tags=["stream"])
 
@@ -47,6 +54,21 @@ def frame_since(
     return {"type": "frame", "stamp_ns": time.time_ns(), **out}
 
 
+def with_goals(
+    frame: dict[str, Any],
+    snap: Snapshot,
+    assignments: list[FormationAssignment],
+    bodies: set[str] | None,
+) -> dict[str, Any]:
+    """``frame`` with the goals and command rates of ``snap`` (only ``bodies``', if set)."""
+    specs = ((a.drone, a.spec) for a in assignments if bodies is None or a.drone in bodies)
+    frame["goals"] = [g.model_dump(mode="json") for g in goals_of(specs, poses_of(snap))]
+    frame["commands_per_s"] = {
+        d: rate for d, rate in snap.command_rates.items() if bodies is None or d in bodies
+    }
+    return frame
+
+
 async def _until_closed(ws: WebSocket) -> None:
     while True:
         message = await ws.receive()
@@ -72,9 +94,10 @@ async def stream(
     sent: dict[tuple[str, str], int] = {}
     try:
         while not closed.done():
-            frame = frame_since(ctx.live.state.snapshot(), sent, wanted)
+            snap = ctx.live.state.snapshot()
+            frame = frame_since(snap, sent, wanted)
             if frame is not None:
-                await ws.send_json(frame)
+                await ws.send_json(with_goals(frame, snap, ctx.formations.current(), wanted))
             await asyncio.wait({closed}, timeout=period)
     except WebSocketDisconnect:
         pass
