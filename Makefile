@@ -18,10 +18,14 @@ $(VENV)/.installed: pyproject.toml
 demo: $(VENV)/.installed
 	$(VENV)/bin/wingman demo $(ARGS)
 
-## test: lint, then every test, two at a time
+## test: lint, then every test, two at a time (the live page's tests need chromium:
+## installed with apt when missing and run as root; otherwise they fail saying so)
 test: $(VENV)/.installed
 	$(PY) -m ruff check .
-	$(PY) -m pytest -n 2 -q $(ARGS)
+	@command -v chromium >/dev/null || [ "$$(id -u)" != 0 ] || \
+		{ apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; } || \
+		echo "make test: chromium could not be installed; the live page's tests will fail"
+	$(PY) -m pytest -n 2 --dist loadgroup -q $(ARGS)
 
 ## bench: every benchmark; results go to docs/benchmarks.md
 bench: $(VENV)/.installed

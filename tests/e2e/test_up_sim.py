@@ -4,7 +4,6 @@ controller killed with SIGKILL and restarted, and a shutdown that leaves nothing
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import signal
@@ -23,8 +22,8 @@ from shared.bus import Bus, ZenohOptions
 from shared.fleet import Fleet
 from shared.geometry import formation_error, segment_from_pose
 from shared.models import FormationSpec, SimTruth
-from tests.support.fleets import isolated_fleet
-from tests.support.procs import ROOT, env_for_child, wait_for, wingman_command
+from tests.support.fleets import ps, up_sim
+from tests.support.procs import wait_for
 
 pytestmark = pytest.mark.integration
 
@@ -63,13 +62,6 @@ def converged(truth: Truth, fleet: Fleet, slave: str, spec: FormationSpec) -> bo
     return found is not None and found[0] <= 0.1 and found[1] <= math.radians(3.0)
 
 
-def ps(env: dict[str, str]) -> dict[str, Any]:
-    out = subprocess.run(
-        wingman_command("ps", "--json"), env=env, cwd=ROOT, capture_output=True, text=True
-    )
-    return json.loads(out.stdout) if out.returncode == 0 and out.stdout.strip() else {}
-
-
 def alive(pid: int) -> bool:
     try:
         with open(f"/proc/{pid}/stat") as f:
@@ -80,33 +72,8 @@ def alive(pid: int) -> bool:
 
 @pytest.fixture
 def fleet_up(tmp_path: Path) -> Iterator[tuple[Fleet, dict[str, str], subprocess.Popen[bytes]]]:
-    fleet_file, fleet = isolated_fleet(tmp_path)
-    project = tmp_path / "project"
-    project.mkdir()
-    env = env_for_child({"WINGMAN_STATE_DIR": str(tmp_path / "state")})
-    log = open(tmp_path / "up.log", "wb")  # noqa: SIM115
-    up = subprocess.Popen(
-        wingman_command(
-            "up",
-            "--sim",
-            "--fleet",
-            str(fleet_file),
-            "--no-color",
-            "--project-directory",
-            str(project),
-        ),
-        env=env,
-        cwd=ROOT,
-        stdout=log,
-        stderr=subprocess.STDOUT,
-    )
-    try:
-        yield fleet, env, up
-    finally:
-        if up.poll() is None:
-            up.kill()
-            up.wait()
-        log.close()
+    with up_sim(tmp_path) as graph:
+        yield graph
 
 
 def test_up_sim_flies_restarts_a_killed_controller_and_leaves_nothing(

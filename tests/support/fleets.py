@@ -4,7 +4,11 @@ so that end-to-end tests of the whole graph can run in parallel.
 
 from __future__ import annotations
 
+import contextlib
+import json
 import socket
+import subprocess
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -12,7 +16,7 @@ import yaml
 
 from shared.fleet import DEFAULT_FLEET_PATH, Fleet, load_fleet
 from shared.host import loopback_block
-from tests.support.procs import free_port
+from tests.support.procs import ROOT, env_for_child, free_port, wingman_command
 
 
 def isolated_fleet(tmp_path: Path, source: Path = DEFAULT_FLEET_PATH) -> tuple[Path, Fleet]:
@@ -35,3 +39,45 @@ def isolated_fleet(tmp_path: Path, source: Path = DEFAULT_FLEET_PATH) -> tuple[P
     path = tmp_path / "fleet.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path, load_fleet(path)
+
+
+@contextlib.contextmanager
+def up_sim(tmp_path: Path) -> Iterator[tuple[Fleet, dict[str, str], subprocess.Popen[bytes]]]:
+    """``wingman up --sim`` on an :func:`isolated_fleet` in ``tmp_path`` (its log in
+    ``tmp_path/up.log``): the fleet, the environment of its ``wingman`` commands, and the
+    launcher's process, killed at the end if it still runs."""
+    fleet_file, fleet = isolated_fleet(tmp_path)
+    project = tmp_path / "project"
+    project.mkdir()
+    env = env_for_child({"WINGMAN_STATE_DIR": str(tmp_path / "state")})
+    log = open(tmp_path / "up.log", "wb")  # noqa: SIM115
+    up = subprocess.Popen(
+        wingman_command(
+            "up",
+            "--sim",
+            "--fleet",
+            str(fleet_file),
+            "--no-color",
+            "--project-directory",
+            str(project),
+        ),
+        env=env,
+        cwd=ROOT,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
+    try:
+        yield fleet, env, up
+    finally:
+        if up.poll() is None:
+            up.kill()
+            up.wait()
+        log.close()
+
+
+def ps(env: dict[str, str]) -> dict[str, Any]:
+    """``wingman ps --json`` of the graph that ``env`` names; {} if it does not answer."""
+    out = subprocess.run(
+        wingman_command("ps", "--json"), env=env, cwd=ROOT, capture_output=True, text=True
+    )
+    return json.loads(out.stdout) if out.returncode == 0 and out.stdout.strip() else {}

@@ -94,11 +94,13 @@ async def stream(
     sent: dict[tuple[str, str], int] = {}
     try:
         while not closed.done():
+            start = time.monotonic()
             snap = ctx.live.state.snapshot()
             frame = frame_since(snap, sent, wanted)
             if frame is not None:
                 await ws.send_json(with_goals(frame, snap, ctx.formations.current(), wanted))
-            await asyncio.wait({closed}, timeout=period)
+            # the period runs from this frame's start, so that the work does not slow the rate
+            await asyncio.wait({closed}, timeout=max(0.0, period - (time.monotonic() - start)))
     except WebSocketDisconnect:
         pass
     finally:

@@ -84,6 +84,7 @@ const liveState = document.getElementById("live-state");
 connectStream(
   (frame) => {
     applyFrame(model, frame);
+    document.body.dataset.frames = model.frames;
     dirty = true;
   },
   (up) => {
