@@ -61,6 +61,13 @@ services:
     restart: on-failure
     healthcheck: {http: "${api_url}/healthz", start_period: 5s}
 
+  foxglove:                               # Foxglove live: ws://127.0.0.1:8765 (fleet file's foxglove)
+    command: wingman foxglove --config ${fleet} --prefix ${prefix}
+    depends_on:
+      router: {condition: service_healthy}
+    restart: on-failure
+    healthcheck: {liveliness: "foxglove/*", start_period: 5s}
+
   record:
     profiles: [record]
     command: wingman record --config ${fleet} --prefix ${prefix}

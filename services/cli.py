@@ -45,6 +45,7 @@ ROLES: dict[str, tuple[str, str]] = {
     "reset": ("services.client.command", "reset drones' emergency state, through the API"),
     "mocap": ("services.mocap.main", "read motion capture, publish gated body poses"),
     "record": ("services.record.main", "record every key to an MCAP file"),
+    "foxglove": ("services.foxglove.main", "Foxglove live: every key and the 3D scene, live"),
     "replay": ("services.replay.main", "republish a recording on its keys, with its timing"),
     "report": ("services.report.main", "plot a recording: trajectories, errors, an HTML page"),
     "controller": ("services.controller.main", "fly one drone in formation behind its master"),

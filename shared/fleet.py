@@ -218,6 +218,22 @@ class ApiConfig(Section):
         return platformdirs.user_data_path("wingman") / "wingman.sqlite3"
 
 
+class FoxgloveConfig(Section):
+    """Foxglove live (`wingman foxglove`): its WebSocket server and what it sends."""
+
+    host: str = Field(default="127.0.0.1", description="address to bind")
+    port: Port = Field(default=8765, description="TCP port to bind (Foxglove's default)")
+    key_rate_hz: float = Field(
+        default=10.0, gt=0, le=1000, description="at most this many messages a second per key"
+    )
+    derived_rate_hz: float = Field(
+        default=15.0,
+        gt=0,
+        le=1000,
+        description="at most this many tf and scene updates a second per body",
+    )
+
+
 MocapSource = Literal["optitrack", "vicon", "qualisys", "vrpn", "mock", "replay"]
 
 
@@ -407,6 +423,7 @@ class Fleet(Section):
     bodies: list[BodyConfig] = Field(default_factory=list)
     control: ControlConfig = Field(default_factory=ControlConfig)
     api: ApiConfig = Field(default_factory=ApiConfig)
+    foxglove: FoxgloveConfig = Field(default_factory=FoxgloveConfig)
 
     mocap: MocapSection = Field(default_factory=MocapSection)
     sim: SimSection = Field(default_factory=SimSection, description="`wingman sim` only")

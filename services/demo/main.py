@@ -168,6 +168,7 @@ def _print_help(url: str, specs: dict[str, FormationSpec]) -> None:
     lines = [
         "",
         "Wingman demo: the simulated fleet is flying.",
+        f"  Live:  {url}/  (the map, the table, the controls)",
         f"  API:   {url}",
         f"  Docs:  {url}/docs",
         "  Chain: " + " -> ".join([next(iter(specs.values())).master, *specs]),

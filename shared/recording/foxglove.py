@@ -13,7 +13,9 @@ channels per prefix, both message encoding ``json``, schema encoding
   segment (``BodyPose.segment``, O -> p on a master, q1 -> q2 on a slave) as a
   line, a small sphere on the first point and a larger one on the second, in
   frame ``world``, lifetime 0 (until replaced). An untracked pose deletes that
-  entity instead, so a lost body's segment does not linger.
+  entity instead, so a lost body's segment does not linger. Live
+  (``wingman foxglove``), a slave's pose also replaces ``<slave>/formation``:
+  its goal polygon and its link to its master (:func:`formation_entity`).
 
 A Foxglove topic starts with ``/``, which no Zenoh key may (Zenoh forbids a
 leading slash), so a derived topic can never be mistaken for a recorded key:
@@ -31,13 +33,17 @@ from __future__ import annotations
 
 import json
 import zlib
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cache
 from typing import Any
 
 from pydantic_core import to_json
 
-from shared.models import BodyPose
+from shared.errors import GeometryError
+from shared.geometry import goal_segment
+from shared.models import BodyPose, FormationSpec
+from shared.models.base import Vec3
 from shared.recording.schemas import SCHEMA_ENCODING, SchemaRecord
 
 #: The fixed frame every derived message is in (m, world ENU).
@@ -49,8 +55,12 @@ LINE_THICKNESS_M = 0.02
 #: Diameter of the spheres on the first and second formation point, m.
 FIRST_POINT_DIAMETER_M = 0.05
 SECOND_POINT_DIAMETER_M = 0.08
-#: LinePrimitive.type LINE_STRIP; SceneEntityDeletion.type MATCHING_ID.
+#: Formation entities (goal polygon, link to the master): thinner, and see-through.
+FORMATION_LINE_THICKNESS_M = 0.01
+FORMATION_ALPHA = 0.4
+#: LinePrimitive.type LINE_STRIP and LINE_LOOP; SceneEntityDeletion.type MATCHING_ID.
 _LINE_STRIP = 0
+_LINE_LOOP = 1
 _DELETE_MATCHING_ID = 0
 #: Body colours (r, g, b), picked by a stable hash of the body id.
 _PALETTE: tuple[tuple[float, float, float], ...] = (
@@ -158,37 +168,107 @@ def segment_entity(pose: BodyPose) -> Json:
             _sphere(second, SECOND_POINT_DIAMETER_M, color),
         ],
         "cylinders": [],
-        "lines": [
-            {
-                "type": _LINE_STRIP,
-                "pose": {
-                    "position": dict(_IDENTITY_POSE["position"]),
-                    "orientation": dict(_IDENTITY_POSE["orientation"]),
-                },
-                "thickness": LINE_THICKNESS_M,
-                "scale_invariant": False,
-                "points": [_vector(first), _vector(second)],
-                "color": color,
-                "colors": [],
-                "indices": [],
-            }
-        ],
+        "lines": [_line(_LINE_STRIP, [first, second], color, LINE_THICKNESS_M)],
         "triangles": [],
         "texts": [],
         "models": [],
     }
 
 
-def scene_update(pose: BodyPose) -> Json:
+def _line(kind: int, points: Sequence[Vec3], color: Json, thickness_m: float) -> Json:
+    """A ``foxglove.LinePrimitive`` through ``points`` (m, world ENU) in frame ``world``."""
+    return {
+        "type": kind,
+        "pose": {
+            "position": dict(_IDENTITY_POSE["position"]),
+            "orientation": dict(_IDENTITY_POSE["orientation"]),
+        },
+        "thickness": thickness_m,
+        "scale_invariant": False,
+        "points": [_vector(p) for p in points],
+        "color": color,
+        "colors": [],
+        "indices": [],
+    }
+
+
+def formation_entity_id(slave: str) -> str:
+    """The id of a slave's formation entity: ``d2/formation``."""
+    return f"{slave}/formation"
+
+
+def formation_entity(
+    slave: str, spec: FormationSpec, master: BodyPose, slave_pose: BodyPose | None
+) -> Json | None:
+    """``foxglove.SceneEntity`` id ``<slave>/formation``, frame ``world``: where the slave
+    should be, ghosted in its colour.
+
+    The four-point shape O, p, p2, p1 (the master's segment and the slave's goal
+    segment, :func:`shared.geometry.goal_segment`) as a closed line, a sphere on each
+    goal point, and a thin line from the slave's position to its master's (its link).
+    Stamped with the master's pose; lifetime 0. None while the master is untracked or
+    its segment gives no direction.
+    """
+    if not master.tracked:
+        return None
+    try:
+        goal = goal_segment(master.segment, spec.geometry)
+    except GeometryError:
+        return None
+    (x1, y1, z1), (x2, y2, z2) = goal.tolist()
+    p1, p2 = (x1, y1, z1), (x2, y2, z2)
+    origin, tip = master.segment
+    ghost = _color(slave, FORMATION_ALPHA)
+    lines = [_line(_LINE_LOOP, [origin, tip, p2, p1], ghost, FORMATION_LINE_THICKNESS_M)]
+    if slave_pose is not None and slave_pose.tracked:
+        link = [slave_pose.position, master.position]
+        lines.append(_line(_LINE_STRIP, link, ghost, FORMATION_LINE_THICKNESS_M))
+    return {
+        "timestamp": time_of(master.stamp_ns),
+        "frame_id": WORLD_FRAME,
+        "id": formation_entity_id(slave),
+        "lifetime": {"sec": 0, "nsec": 0},
+        "frame_locked": False,
+        "metadata": [
+            {"key": "slave", "value": slave},
+            {"key": "master", "value": spec.master},
+            {"key": "shape", "value": spec.shape},
+            {"key": "side", "value": spec.side},
+        ],
+        "arrows": [],
+        "cubes": [],
+        "spheres": [
+            _sphere(p1, FIRST_POINT_DIAMETER_M, ghost),
+            _sphere(p2, SECOND_POINT_DIAMETER_M, ghost),
+        ],
+        "cylinders": [],
+        "lines": lines,
+        "triangles": [],
+        "texts": [],
+        "models": [],
+    }
+
+
+def formation_deletion(slave: str, stamp_ns: int) -> Json:
+    """``foxglove.SceneUpdate`` removing a slave's formation entity (its assignment cleared)."""
+    return {"deletions": [_deletion(formation_entity_id(slave), stamp_ns)], "entities": []}
+
+
+def scene_update(pose: BodyPose, also: Sequence[Json] = ()) -> Json:
     """``foxglove.SceneUpdate`` for one pose: replace the body's entity, or delete it.
 
-    Tracked: ``entities`` = [:func:`segment_entity`]. Untracked: ``deletions`` =
-    the body's entity (MATCHING_ID), at the pose's ``stamp_ns``.
+    Tracked: ``entities`` = [:func:`segment_entity`, *``also``] (``also``: e.g. the
+    body's :func:`formation_entity`, live). Untracked: ``deletions`` = the body's
+    entity (MATCHING_ID), at the pose's ``stamp_ns``.
     """
     if pose.tracked:
-        return {"deletions": [], "entities": [segment_entity(pose)]}
-    deletion = {"timestamp": time_of(pose.stamp_ns), "type": _DELETE_MATCHING_ID, "id": pose.body}
-    return {"deletions": [deletion], "entities": []}
+        return {"deletions": [], "entities": [segment_entity(pose), *also]}
+    return {"deletions": [_deletion(pose.body, pose.stamp_ns)], "entities": []}
+
+
+def _deletion(entity: str, stamp_ns: int) -> Json:
+    """A ``foxglove.SceneEntityDeletion`` of the entity ``entity`` (MATCHING_ID)."""
+    return {"timestamp": time_of(stamp_ns), "type": _DELETE_MATCHING_ID, "id": entity}
 
 
 @dataclass(frozen=True)
@@ -200,23 +280,26 @@ class DerivedMessage:
     data: bytes
 
 
-def _encode(message: Json) -> bytes:
+def encode(message: Json) -> bytes:
     """Compact JSON. pydantic-core's encoder, four times as fast as ``json.dumps`` here;
     every number comes from a validated model, so none is NaN or infinite."""
     return to_json(message)
 
 
-def derived_messages(pose: BodyPose, prefix: str) -> list[DerivedMessage]:
-    """What one recorded ``BodyPose`` adds under ``prefix``: a transform if tracked, a scene update.
+def derived_messages(
+    pose: BodyPose, prefix: str, also: Sequence[Json] = ()
+) -> list[DerivedMessage]:
+    """What one recorded ``BodyPose`` adds under ``prefix``: a transform if tracked, a scene update
+    (with the entities ``also``, see :func:`scene_update`).
 
     The caller writes them with the pose's own ``log_time`` (ns) and its
     ``stamp_ns`` as ``publish_time``.
     """
     out = []
     if pose.tracked:
-        transform = _encode(frame_transform(pose))
+        transform = encode(frame_transform(pose))
         out.append(DerivedMessage(tf_topic(prefix), frame_transform_schema(), transform))
-    scene = _encode(scene_update(pose))
+    scene = encode(scene_update(pose, also))
     out.append(DerivedMessage(scene_topic(prefix), scene_update_schema(), scene))
     return out
 

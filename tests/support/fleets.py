@@ -20,8 +20,8 @@ from tests.support.procs import ROOT, env_for_child, free_port, wingman_command
 
 
 def isolated_fleet(tmp_path: Path, source: Path = DEFAULT_FLEET_PATH) -> tuple[Path, Fleet]:
-    """``source`` with its own router port, drone addresses, API port and store, and
-    NatNet ports; written to ``tmp_path/fleet.yaml``."""
+    """``source`` with its own router port, drone addresses, API port and store, Foxglove
+    port, and NatNet ports; written to ``tmp_path/fleet.yaml``."""
     data: dict[str, Any] = yaml.safe_load(source.read_text())
     router = f"tcp/127.0.0.1:{free_port()}"
     data["zenoh"] = {**data.get("zenoh", {}), "connect": [router], "router_listen": [router]}
@@ -32,6 +32,7 @@ def isolated_fleet(tmp_path: Path, source: Path = DEFAULT_FLEET_PATH) -> tuple[P
         "port": free_port(),
         "db_path": str(tmp_path / "api.sqlite3"),
     }
+    data["foxglove"] = {**data.get("foxglove", {}), "port": free_port()}
     mocap = data.setdefault("mocap", {})
     mocap["host"] = "127.0.0.1"
     mocap["options"] = {**mocap.get("options", {}), "port_command": free_port(socket.SOCK_DGRAM)}
