@@ -9,8 +9,8 @@ counted, so that every message sent matches its schema. Each body's pose also
 gives, at most ``derived_rate_hz`` times a second, ``/<prefix>/tf`` and
 ``/<prefix>/scene`` (``shared.recording.foxglove``), the scene with each slave's
 goal polygon and its link to its master. With 50 drones and the mocap at 120 Hz
-that is ~2,500 messages a second out instead of ~12,000 in, and only the poses
-that are sent are decoded.
+that is ~3,600 messages a second out (~205 keys at 10 Hz, 51 bodies' tf and
+scene at 15 Hz) of ~10,000 in, and only what is sent is decoded.
 
 Nothing here knows Zenoh or the Foxglove server: samples come in as (key,
 payload) and go out through ``send(topic, schema, payload, log_time_ns)``.

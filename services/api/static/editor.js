@@ -129,7 +129,9 @@ export class FormationEditor {
     const drone = this.field("drone").value;
     try {
       const plan = await this.api("PUT", `/api/v1/formations/${drone}?dry_run=true`, this.spec());
-      this.onPreview(plan.goals);
+      // only the goals the change moves: the others stay as they are
+      const changed = new Set(plan.changes.filter((c) => c.action === "set").map((c) => c.drone));
+      this.onPreview(plan.goals.filter((g) => changed.has(g.drone)));
       const warnings = plan.warnings.map((w) => w.msg).join("; ");
       this.result.textContent = `dry run: ${drone} would follow ${this.spec().master}; goals previewed on the map${warnings ? ` (${warnings})` : ""}`;
     } catch (err) {
