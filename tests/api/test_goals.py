@@ -4,20 +4,11 @@ from __future__ import annotations
 
 import pytest
 
-from shared.models import BodyPose
-from tests.support.api import Harness
+from tests.support.api import Harness, pose
 
 #: the pointer's segment O -> p along world +x, 0.5 m long, 1 m up
-POINTER = BodyPose(
-    body="pointer",
-    frame_seq=7,
-    stamp_ns=7,
-    position=(0.25, 0.0, 1.0),
-    quaternion=(0.0, 0.0, 0.0, 1.0),
-    yaw=0.0,
-    segment=((0.0, 0.0, 1.0), (0.5, 0.0, 1.0)),
-    tracked=True,
-    quality="ok",
+POINTER = pose("pointer", 7).model_copy(
+    update={"position": (0.25, 0.0, 1.0), "segment": ((0.0, 0.0, 1.0), (0.5, 0.0, 1.0))}
 )
 SQUARE = {"master": "pointer", "shape": "square", "master_span_m": 0.5}
 #: a square on the left of +x: L = Lp = Lq = 0.5 m, so the goal is 0.5 m along +y
