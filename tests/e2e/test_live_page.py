@@ -179,9 +179,11 @@ def test_land_on_d2_lands_d2(graph: Graph, page: Any) -> None:
     page.click('[data-drone="d2"] button[data-command="land"]')
     page.wait_for_selector("#notice.ok", timeout=5000)
     assert "d2: land sent" in page.inner_text("#notice")
-    wait_for(
-        lambda: (graph.truth.z("d2") or 1.0) < 0.05, timeout=30, interval=0.1, what="d2 landed"
-    )
+    def landed() -> bool:
+        z = graph.truth.z("d2")
+        return z is not None and z < 0.05
+
+    wait_for(landed, timeout=30, interval=0.1, what="d2 landed (sim truth)")
     assert (graph.truth.z("d1") or 0.0) > 0.5 and (graph.truth.z("d3") or 0.0) > 0.5
     wait_for(
         lambda: page.inner_text('[data-drone="d2"] td[data-column="flying"]') == "no",
