@@ -325,20 +325,6 @@ class Bus:
             self._opened().declare_subscriber(key, _sample_handler(on_put, on_delete))
         )
 
-    def subscribe_raw(self, key: str, callback: Callable[[str, bytes], None]) -> zenoh.Subscriber:
-        """Call ``callback(key, payload)`` with each sample's key and undecoded payload (a
-        Zenoh delete has an empty payload); for processes that forward every key."""
-
-        def on_sample(sample: zenoh.Sample) -> None:
-            try:
-                callback(str(sample.key_expr), sample.payload.to_bytes())
-            except Exception:
-                log.exception("callback for %s failed", sample.key_expr)
-
-        sub = self.session.declare_subscriber(key, on_sample)
-        self._entities.append(sub)
-        return sub
-
     def alive(self, role: str, ident: str) -> zenoh.LivelinessToken:
         """Declare this process's liveliness token at ``{prefix}/alive/{role}/{ident}``."""
         return self._keep(self._opened().liveliness().declare_token(self.keys.alive(role, ident)))
