@@ -11,8 +11,7 @@ from pathlib import Path
 import pytest
 
 from services.client.swarm import Swarm
-from tests.e2e.test_up_sim import ps
-from tests.support.fleets import isolated_fleet
+from tests.support.fleets import isolated_fleet, ps
 from tests.support.procs import ROOT, env_for_child, wait_for, wingman_command
 
 pytestmark = pytest.mark.integration

@@ -179,6 +179,7 @@ def test_land_on_d2_lands_d2(graph: Graph, page: Any) -> None:
     page.click('[data-drone="d2"] button[data-command="land"]')
     page.wait_for_selector("#notice.ok", timeout=5000)
     assert "d2: land sent" in page.inner_text("#notice")
+
     def landed() -> bool:
         z = graph.truth.z("d2")
         return z is not None and z < 0.05

@@ -20,8 +20,7 @@ from shared.bus import Bus, ZenohOptions
 from shared.fleet import Fleet
 from shared.models import FormationSpec
 from shared.models.sim_events import SimEvent
-from tests.e2e.test_up_sim import ps
-from tests.support.fleets import isolated_fleet
+from tests.support.fleets import isolated_fleet, ps
 from tests.support.procs import ROOT, env_for_child, wait_for, wingman_command
 
 pytestmark = pytest.mark.integration
