@@ -80,6 +80,16 @@ class Keys:
         role, _, ident = key[len(head) :].partition("/")
         return (role, ident) if ident else None
 
+    def subject(self, key: str, family: str) -> str | None:
+        """The id a key of ``family`` names: ``subject("wingman/drones/d1/cmd", "drones")``
+        is ``d1`` (``bodies`` for pose keys); None for a key of another family or prefix."""
+        rest = self.relative(key)
+        if rest is None:
+            return None
+        head, _, tail = rest.partition("/")
+        ident, _, _ = tail.partition("/")
+        return ident if head == family and ident else None
+
     def all(self) -> str:
         """Every Wingman key under this prefix."""
         return f"{self.prefix}/**"

@@ -37,7 +37,14 @@ from pydantic import BaseModel
 
 from shared.bus import Bus, ZenohOptions
 from shared.keys import Keys
-from shared.models import BodyPose, FlightCommand, FormationAssignment, FormationStatus, Telemetry
+from shared.models import (
+    BodyPose,
+    FlightCommand,
+    FormationAssignment,
+    FormationStatus,
+    MocapFrame,
+    Telemetry,
+)
 
 log = logging.getLogger("wingman.api.live")
 
@@ -82,10 +89,27 @@ class LiveState:
         self._statuses: dict[str, Seen[FormationStatus]] = {}
         self._alive: dict[str, int] = {}
         self._commands: dict[str, deque[int]] = {}
+        #: body -> when a MocapFrame last carried it (monotonic ns)
+        self._framed: dict[str, int] = {}
 
     def on_pose(self, pose: BodyPose) -> None:
         with self._lock:
             self._poses[pose.body] = Seen(pose, self._clock())
+
+    def on_frame(self, frame: MocapFrame) -> None:
+        """Every body of a mocap frame, at once."""
+        with self._lock:
+            now = self._clock()
+            for pose in frame.bodies:
+                self._poses[pose.body] = Seen(pose, now)
+                self._framed[pose.body] = now
+
+    def framed_recently(self, body: str) -> bool:
+        """Whether a frame carried ``body`` within the last :data:`_FRAMED_NS`: its
+        per-body pose key then adds nothing."""
+        with self._lock:
+            framed = self._framed.get(body)
+            return framed is not None and self._clock() - framed < _FRAMED_NS
 
     def on_telemetry(self, telemetry: Telemetry) -> None:
         with self._lock:
@@ -95,9 +119,10 @@ class LiveState:
         with self._lock:
             self._statuses[status.drone] = Seen(status, self._clock())
 
-    def on_command(self, command: FlightCommand) -> None:
+    def on_command(self, drone: str) -> None:
+        """A FlightCommand was heard on ``drone``'s command key (counted, not decoded)."""
         with self._lock:
-            heard = self._commands.setdefault(command.drone, deque())
+            heard = self._commands.setdefault(drone, deque())
             heard.append(self._clock())
             _forget_before(heard, heard[-1] - _RATE_WINDOW_NS)
 
@@ -131,6 +156,8 @@ class LiveState:
 
 #: the window of :attr:`Snapshot.command_rates`, ns
 _RATE_WINDOW_NS = 1_000_000_000
+#: a body's pose from a frame this recent makes its per-body pose key redundant, ns
+_FRAMED_NS = 500_000_000
 
 
 def _forget_before(heard: deque[int], oldest_ns: int) -> None:
@@ -290,10 +317,24 @@ class ZenohLive:
     def _declare(self, bus: Bus) -> None:
         keys = bus.keys
         bus.alive("api", self.instance)
-        bus.subscribe(keys.body_pose("*"), BodyPose, self.state.on_pose)
+        # Poses from each MocapFrame, one decode for every body; a per-body pose key is
+        # decoded only for a body no frame carries (a script or a replay of poses alone).
+        bus.subscribe(keys.mocap_frame(), MocapFrame, self.state.on_frame)
+        bus.subscribe(
+            keys.body_pose("*"),
+            BodyPose,
+            self.state.on_pose,
+            only=lambda key: not self.state.framed_recently(keys.subject(key, "bodies") or ""),
+        )
         bus.subscribe(keys.telemetry("*"), Telemetry, self.state.on_telemetry)
         bus.subscribe(keys.formation_status("*"), FormationStatus, self.state.on_status)
-        bus.subscribe(keys.command("*"), FlightCommand, self.state.on_command)
+
+        def on_command(key: str, _payload: bytes) -> None:
+            drone = keys.subject(key, "drones")
+            if drone is not None:
+                self.state.on_command(drone)
+
+        bus.subscribe_raw(keys.command("*"), on_command)
         self._liveliness = bus.watch_alive(self.state.on_alive)
         bus.serve(keys.formation("**"), self._answer)
 

@@ -7,7 +7,7 @@ from typing import Any
 import pytest
 
 from services.api.live import LiveState, MemoryLive
-from shared.models import FlightCommand, FormationStatus, Telemetry
+from shared.models import FormationStatus, Telemetry
 from tests.support.api import Harness, pose, problems
 
 S = 1_000_000_000
@@ -167,8 +167,8 @@ def test_a_fleet_command_goes_to_every_drone_that_can_take_it(api: Harness) -> N
 
 def test_commands_a_second_are_counted_per_drone(clock: Clock) -> None:
     state = LiveState(clock=clock)
-    for seq in range(30):
-        state.on_command(FlightCommand(drone="d1", seq=seq, stamp_ns=1, mode="hover", source="t"))
+    for _ in range(30):
+        state.on_command("d1")
         clock.now += S // 30
     assert state.snapshot().command_rates == {"d1": 30.0}
     clock.now += S

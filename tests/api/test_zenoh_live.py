@@ -11,7 +11,13 @@ import pytest
 
 from services.api.live import ZenohLive
 from shared.bus import Bus, ZenohOptions
-from shared.models import FlightCommand, FormationAssignment, FormationSpec, Telemetry
+from shared.models import (
+    FlightCommand,
+    FormationAssignment,
+    FormationSpec,
+    MocapFrame,
+    Telemetry,
+)
 from tests.support.api import Harness, app_harness, pose
 from tests.support.procs import free_port, port_open, running, wait_for, wingman_command
 
@@ -168,3 +174,38 @@ def test_ready_only_once_zenoh_is_up_then_everything_is_republished(tmp_path: Pa
                     what="the stored assignment",
                 )
             assert got.revision == 1
+
+
+def test_poses_come_from_each_frame_and_a_framed_body_s_own_key_is_not_decoded(
+    live_api: Harness, bus: Bus
+) -> None:
+    """The API reads every body of a MocapFrame at once; while frames carry a body, its
+    per-body pose key is refused before decoding, and a body that only has its own key
+    is still heard."""
+    stop = threading.Event()
+
+    def publish() -> None:
+        seq = 0
+        while not stop.is_set():
+            seq += 1
+            frame = MocapFrame(frame_seq=seq, stamp_ns=seq, source="t", bodies=[pose("d1", seq)])
+            bus.put(bus.keys.mocap_frame(), frame)
+            bus.put(bus.keys.body_pose("d1"), b"not a pose")  # refused unread while framed
+            bus.put(bus.keys.body_pose("d2"), pose("d2", seq))  # no frame carries d2
+            stop.wait(0.02)
+
+    thread = threading.Thread(target=publish, daemon=True)
+    thread.start()
+    try:
+
+        def heard() -> Any:
+            d1 = live_api.client.get("/api/v1/drones/d1").json()["pose"]
+            d2 = live_api.client.get("/api/v1/drones/d2").json()["pose"]
+            return (d1, d2) if d1 and d2 and d1["message"]["frame_seq"] > 5 else None
+
+        d1, d2 = wait_for(heard, timeout=15, what="d1 from frames and d2 from its own key")
+    finally:
+        stop.set()
+        thread.join()
+    # d1's own key carries only garbage: its pose is the frames'
+    assert d1["message"]["body"] == "d1" and d2["message"]["body"] == "d2"

@@ -36,3 +36,13 @@ def test_any_prefix_patterns() -> None:
     assert ANY_PREFIX.body_pose("*") == "**/bodies/*/pose"
     assert ANY_PREFIX.mocap_frame() == "**/mocap/frame"
     assert ANY_PREFIX.formation("*") == "**/formations/*"
+
+
+def test_subject_names_the_drone_or_body_of_a_key() -> None:
+    keys = Keys("lab")
+    assert keys.subject(keys.command("d7"), "drones") == "d7"
+    assert keys.subject(keys.formation_status("d7"), "drones") == "d7"
+    assert keys.subject(keys.body_pose("pointer"), "bodies") == "pointer"
+    assert keys.subject(keys.body_pose("pointer"), "drones") is None
+    assert keys.subject("other/drones/d7/cmd", "drones") is None
+    assert keys.subject(keys.mocap_frame(), "mocap") == "frame"
