@@ -25,8 +25,6 @@ Layout = Literal["line", "grid"]
 #: Where the pointer stands: m, world ENU; its yaw, rad.
 POINTER_POSITION = (0.0, 0.0, 1.0)
 POINTER_YAW = 0.0
-#: Take-off height of the simulated drones, m (the simulator's default).
-TAKEOFF_ALTITUDE_M = 1.0
 #: Drones per /24 of loopback addresses: 127.0.B.1 .. 127.0.B.250.
 ADDRESSES_PER_BLOCK = 250
 
