@@ -253,9 +253,13 @@ def wait(condition: Callable[[], object], timeout: float, what: str) -> None:
         time.sleep(0.02)
 
 
-def reaction(seconds: float, rate_hz: float, tmp: Path, probe: Path | None = None) -> Reaction:
+def reaction(
+    seconds: float, rate_hz: float, tmp: Path, probe: Path | None = None, drones: int = 1
+) -> Reaction:
     """One measured run of the real pipeline; with ``probe``, the controller and the gateway
-    record stamps there (``bench/_probe/sitecustomize.py``)."""
+    record stamps there (``bench/_probe/sitecustomize.py``). With ``drones`` > 1 the fleet
+    has d1..dN, every one a body of each mocap frame and a controller of the one
+    controller process; only d1 has a gateway and a drone (the others hold: no telemetry)."""
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     with (
@@ -265,7 +269,7 @@ def reaction(seconds: float, rate_hz: float, tmp: Path, probe: Path | None = Non
         a.bind(("127.0.0.1", 0))
         b.bind(("127.0.0.1", 0))
         command_port, data_port = a.getsockname()[1], b.getsockname()[1]
-    (address,) = loopback_block(1)
+    address, *others = loopback_block(drones)
     fleet = tmp / "fleet.yaml"
     fleet.write_text(
         yaml.safe_dump(
@@ -276,7 +280,11 @@ def reaction(seconds: float, rate_hz: float, tmp: Path, probe: Path | None = Non
                         "id": "d1",
                         "address": address,
                         "start": {"position": [0.0, 2.0, 1.0], "yaw_deg": -90.0},
-                    }
+                    },
+                    *(
+                        {"id": f"d{i + 2}", "address": a, "start": {"position": [3.0, 2.0 * i, 0]}}
+                        for i, a in enumerate(others)
+                    ),
                 ],
                 "bodies": [{"id": "pointer", "start": {"position": [0.0, 0.0, 1.0]}}],
                 "mocap": {
@@ -310,7 +318,8 @@ def reaction(seconds: float, rate_hz: float, tmp: Path, probe: Path | None = Non
                           "PYTHONPATH": f"{ROOT / 'bench' / '_probe'}:{path}"}  # fmt: skip
             start("gateway", *wingman_command("gateway", *config, "--drone", "d1",
                                               "--at-bind", "127.0.0.1:0"), env=probed)  # fmt: skip
-            start("controller", *wingman_command("controller", *config, "--drone", "d1"),
+            held = ",".join(f"d{i + 1}" for i in range(drones))
+            start("controller", *wingman_command("controller", *config, "--drone", held),
                   env=probed)  # fmt: skip
             with Bus(ZenohOptions(connect=(endpoint,))) as bus:
 
@@ -498,17 +507,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--profile-seconds", type=float, default=20.0, help="the probed run, s (0: none)"
     )
+    parser.add_argument(
+        "--drones",
+        type=int,
+        default=1,
+        help="drones in the fleet and in the one controller process (d1 is measured)",
+    )
     parser.add_argument("--write", action="store_true", help="write the tables to docs")
     args = parser.parse_args(argv)
     where = machine()
     print(f"machine: {where}", file=sys.stderr)
     with tempfile.TemporaryDirectory(prefix="bench-latency-") as tmp:
-        r = reaction(args.seconds, args.rate, Path(tmp))
+        r = reaction(args.seconds, args.rate, Path(tmp), drones=args.drones)
         probed: list[tuple[str, list[float]]] = []
         if args.profile_seconds > 0:
             probe = Path(tmp) / "probe"
             probe.mkdir()
-            p = reaction(args.profile_seconds, args.rate, Path(tmp), probe=probe)
+            p = reaction(
+                args.profile_seconds, args.rate, Path(tmp), probe=probe, drones=args.drones
+            )
             probed = [("reaction, probed run", p.total), *probe_stages(probe, p.frame_stamps)]
     raw = two_hops(samples=args.baseline, rate_hz=100.0)
     raw30 = two_hops(samples=max(200, args.baseline // 2), rate_hz=30.0)
@@ -573,7 +590,14 @@ def main(argv: list[str] | None = None) -> int:
             "the other rows are Python work in four processes, each run once per command and "
             "so from cold caches, next to the same work in one hot process.\n\n" + out
         )
-        write_section(SECTION, f"python -m bench.latency {shown}".strip(), where, body)
+        title = SECTION if args.drones == 1 else f"{SECTION}, {args.drones} drones"
+        if args.drones > 1:
+            body = (
+                f"As above, with {args.drones} drones in the fleet: every one a body of each "
+                f"mocap frame ({args.drones + 1} bodies) and a controller of the one controller "
+                "process; d1 is measured, the others hold (no gateway).\n\n" + out
+            )
+        write_section(title, f"python -m bench.latency {shown}".strip(), where, body)
     return 0
 
 
