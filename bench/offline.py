@@ -21,7 +21,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-import numpy.typing as npt
 
 from services.controller.pacing import Pacer
 from services.controller.tracker import FormationTracker
@@ -30,11 +29,10 @@ from services.sim.dynamics import AirframeState, Setpoint, SimAirframe
 from shared.airframe import Airframe
 from shared.ardrone import Pcmd, decode_command
 from shared.fleet import ControlConfig, SimDynamicsConfig
-from shared.geometry import formation_error, segment_from_pose
+from shared.geometry import FloatArray, formation_error, segment_from_pose
 from shared.laws.protocol import ControlLaw
 from shared.models import BodyPose, FormationSpec
 
-FloatArray = npt.NDArray[np.float64]
 #: where the master's path starts and the paper's trials put the pointer, m
 POINTER_AT = (0.0, 0.0, 1.0)
 

@@ -23,10 +23,10 @@ from pydantic import (
 
 from shared.airframe import Airframe
 from shared.config_file import load_model
+from shared.geometry import SegmentAxis
 from shared.keys import DEFAULT_PREFIX
 from shared.models.base import BodyId
 
-SegmentAxis = Literal["+x", "-x", "+y", "-y"]
 Port = Annotated[int, Field(ge=1, le=65535)]
 Length = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 

@@ -49,9 +49,9 @@ from services.api.errors import (
 )
 from shared.fleet import Fleet
 from shared.models import FormationSpec
+from shared.models.base import Vec3
 
 Graph = Mapping[str, FormationSpec]
-Vec = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
@@ -306,12 +306,12 @@ def chains(graph: Graph) -> list[list[str]]:
     return out
 
 
-def predicted_offsets(graph: Graph) -> dict[str, tuple[str, Vec]]:
+def predicted_offsets(graph: Graph) -> dict[str, tuple[str, Vec3]]:
     """Body -> (its root, where its goal midpoint lies in the root's frame), m.
 
     Roots sit at the origin of their own frame; drones on a cycle are left out.
     """
-    out: dict[str, tuple[str, Vec]] = {r: (r, (0.0, 0.0, 0.0)) for r in roots(graph)}
+    out: dict[str, tuple[str, Vec3]] = {r: (r, (0.0, 0.0, 0.0)) for r in roots(graph)}
     for drone in graph:
         path = path_to_root(graph, drone)
         if path is None:

@@ -16,9 +16,8 @@ from collections.abc import Iterable
 import numpy as np
 import numpy.typing as npt
 
+from shared.geometry import FloatArray
 from shared.models import BodyPose, MocapFrame
-
-FloatArray = npt.NDArray[np.float64]
 
 #: A pose of another body older than this is not used for separation, ns.
 OTHERS_FRESH_NS = 500_000_000

@@ -25,8 +25,7 @@ import numpy as np
 import numpy.typing as npt
 
 from shared.airframe import Airframe
-
-FloatArray = npt.NDArray[np.float64]
+from shared.geometry import FloatArray
 
 
 @dataclass(frozen=True)

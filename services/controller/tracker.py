@@ -15,12 +15,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
 from shared.airframe import Airframe
 from shared.fleet import ControlConfig
 from shared.geometry import (
     MIN_SEGMENT_XY_M,
+    FloatArray,
     FormationError,
     SegmentAxis,
     formation_error,
@@ -32,8 +32,6 @@ from shared.laws.paper import PaperGains, Tolerance
 from shared.laws.protocol import ControlLaw
 from shared.laws.velocity import VelocityEstimator
 from shared.models import BodyPose, FormationSpec
-
-FloatArray = npt.NDArray[np.float64]
 
 #: Longest step handed to a law, s: after a longer pause the law starts afresh.
 MAX_STEP_S = 0.5

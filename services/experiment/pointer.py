@@ -31,11 +31,10 @@ import numpy as np
 from services.sim.pointer import PointerScript, parse_pointer_script
 from shared.fleet import Fleet
 from shared.geometry import yaw_from_quaternion
+from shared.models.base import Vec3
 from shared.models.pointer import PointerSet
 
 log = logging.getLogger("wingman.experiment")
-
-Vec3 = tuple[float, float, float]
 
 
 @dataclass(frozen=True)

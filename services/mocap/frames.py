@@ -22,9 +22,9 @@ from pydantic import TypeAdapter
 from pydantic_core import to_json
 from typing_extensions import TypedDict  # pydantic needs it, not typing's, before Python 3.12
 
-from services.mocap.gate import Quat, Vec3, Verdict
+from services.mocap.gate import Verdict
 from shared.geometry import SegmentAxis, segment_from_pose_floats, yaw_from_quaternion_floats
-from shared.models.base import Quaternion
+from shared.models.base import Quaternion, Vec3
 from shared.models.pose import PoseQuality
 
 UpAxis = Literal["y", "z"]
@@ -32,7 +32,7 @@ UpAxis = Literal["y", "z"]
 
 def vendor_to_world(
     position: Sequence[float], quaternion: Sequence[float], up_axis: UpAxis
-) -> tuple[Vec3, Quat]:
+) -> tuple[Vec3, Quaternion]:
     """A pose in the vendor's frame (quaternion x, y, z, w) in the world frame."""
     x, y, z = position
     qx, qy, qz, qw = quaternion

@@ -26,9 +26,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal, NamedTuple
 
+from shared.models.base import Quaternion, Vec3
+
 Quality = Literal["ok", "jump", "stale"]
-Vec3 = tuple[float, float, float]
-Quat = tuple[float, float, float, float]
 
 
 @dataclass(frozen=True)
@@ -54,7 +54,7 @@ class Verdict(NamedTuple):
 
     body: str
     position: Vec3
-    quaternion: Quat
+    quaternion: Quaternion
     tracked: bool
     quality: Quality
     measured_ns: int
@@ -63,7 +63,7 @@ class Verdict(NamedTuple):
 @dataclass(slots=True)
 class _Body:
     position: Vec3 | None = None
-    quaternion: Quat | None = None
+    quaternion: Quaternion | None = None
     trusted_ns: int = 0
     mentioned_ns: int = 0
     candidate: Vec3 | None = None
@@ -74,7 +74,7 @@ class _Body:
 
 def finite_pose(
     position: Sequence[float] | None, quaternion: Sequence[float] | None
-) -> tuple[Vec3, Quat] | None:
+) -> tuple[Vec3, Quaternion] | None:
     """The pose with a unit quaternion, or None if anything is non-finite or degenerate."""
     if position is None or quaternion is None:
         return None
@@ -135,7 +135,7 @@ class Gate:
             return self._jump(body, state, p, q, t_ns)
         return self._trust(body, state, p, q, t_ns)
 
-    def _jump(self, body: str, state: _Body, p: Vec3, q: Quat, t_ns: int) -> Verdict | None:
+    def _jump(self, body: str, state: _Body, p: Vec3, q: Quaternion, t_ns: int) -> Verdict | None:
         """A reading out of reach of the last trusted one: gate it, unless it has settled."""
         self.jumps += 1
         if state.candidate is not None and math.dist(p, state.candidate) <= self.config.reach(
@@ -166,7 +166,7 @@ class Gate:
         state = self._bodies.get(body)
         return None if state is None else state.quality
 
-    def _trust(self, body: str, state: _Body, p: Vec3, q: Quat, t_ns: int) -> Verdict:
+    def _trust(self, body: str, state: _Body, p: Vec3, q: Quaternion, t_ns: int) -> Verdict:
         state.position, state.quaternion, state.trusted_ns = p, q, t_ns
         state.candidate = None
         state.candidate_count = 0

@@ -22,11 +22,11 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
+from shared.geometry import FloatArray
 from shared.keys import ANY_PREFIX
 from shared.models import BodyPose, FormationAssignment, FormationStatus, SimTruth
 from shared.recording import read_messages
 
-FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
 #: Key expressions of what a report reads, under any prefix.

@@ -66,7 +66,8 @@ import numpy as np
 import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field
 
-FloatArray = npt.NDArray[np.float64]
+from shared.geometry import FloatArray
+
 BoolArray = npt.NDArray[np.bool_]
 
 #: States in which the controller flies T and θ.

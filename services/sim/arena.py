@@ -33,6 +33,7 @@ from services.sim.dynamics import quaternion_from_euler
 from shared.fleet import BodyConfig, Fleet
 from shared.geometry import yaw_from_quaternion_floats
 from shared.models import BodyTruth, SimTruth
+from shared.models.base import Quaternion, Vec3
 
 __all__ = [
     "Arena",
@@ -46,15 +47,12 @@ __all__ = [
 
 log = logging.getLogger("wingman.sim.arena")
 
-Vec3 = tuple[float, float, float]
-Quat = tuple[float, float, float, float]
-
 
 class Pose(NamedTuple):
     """A rigid body's pose: position (m, world, z up) and orientation (x, y, z, w)."""
 
     position: Vec3
-    quaternion: Quat
+    quaternion: Quaternion
 
 
 #: A body's pose as a function of the simulated time, s.
@@ -73,7 +71,7 @@ class BodySnapshot:
     """
 
     position: Vec3
-    quaternion: Quat
+    quaternion: Quaternion
     velocity: Vec3
     yaw: float
 

@@ -58,10 +58,9 @@ import numpy.typing as npt
 
 from shared.airframe import Airframe
 from shared.errors import GeometryError
-from shared.geometry import FormationError
+from shared.geometry import FloatArray, FormationError
 from shared.laws.paper import Tolerance
 
-FloatArray = npt.NDArray[np.float64]
 _MODEL_STEP_S = 0.04
 """s, the step of the model's replay (its lags are discretised exactly)."""
 

@@ -18,10 +18,8 @@ import numpy as np
 import numpy.typing as npt
 
 from shared.errors import GeometryError
-from shared.geometry import FormationError
+from shared.geometry import FloatArray, FormationError
 from shared.laws.paper import PaperGains, Tolerance, paper_command
-
-FloatArray = npt.NDArray[np.float64]
 
 
 class LatchedPaperLaw:

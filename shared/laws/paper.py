@@ -25,12 +25,9 @@ from dataclasses import dataclass
 from numbers import Real
 
 import numpy as np
-import numpy.typing as npt
 
 from shared.errors import GeometryError
-from shared.geometry import FormationError
-
-FloatArray = npt.NDArray[np.float64]
+from shared.geometry import FloatArray, FormationError
 
 
 def _non_negative(value: object, name: str) -> float:

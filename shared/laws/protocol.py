@@ -4,12 +4,9 @@ from __future__ import annotations
 
 from typing import Protocol
 
-import numpy as np
 import numpy.typing as npt
 
-from shared.geometry import FormationError
-
-FloatArray = npt.NDArray[np.float64]
+from shared.geometry import FloatArray, FormationError
 
 
 class ControlLaw(Protocol):

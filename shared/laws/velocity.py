@@ -31,8 +31,7 @@ import numpy as np
 import numpy.typing as npt
 
 from shared.errors import GeometryError
-
-FloatArray = npt.NDArray[np.float64]
+from shared.geometry import FloatArray
 
 
 @dataclass(frozen=True)

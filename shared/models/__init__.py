@@ -5,6 +5,7 @@ frame (right-handed, z up); angles are radians, counter-clockwise; timestamps
 are integer nanoseconds. See ``docs/architecture.md`` for the key space.
 """
 
+from shared.geometry import Side
 from shared.models.base import Message, Quaternion, Vec3
 from shared.models.command import FlightCommand, FlightMode
 from shared.models.formation import (
@@ -14,7 +15,6 @@ from shared.models.formation import (
     FormationState,
     FormationStatus,
     Law,
-    Side,
 )
 from shared.models.mocap import MocapStatus
 from shared.models.pointer import PointerSet

@@ -8,11 +8,10 @@ from typing import Literal, Self
 from pydantic import Field, ValidationError, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
-from shared.geometry import FormationShape
+from shared.geometry import FormationShape, Side
 from shared.models.base import BodyId, Message, StampNs, Vec3
 
 FormationShapeName = Literal["rectangle", "square", "trapezoid"]
-Side = Literal["left", "right"]
 Law = Literal["paper", "default"]
 FormationState = Literal["idle", "tracking", "holding", "failsafe_hover", "landing"]
 
