@@ -23,6 +23,7 @@ from pydantic_core import to_json
 from typing_extensions import TypedDict  # pydantic needs it, not typing's, before Python 3.12
 
 from services.mocap.gate import Verdict
+from shared.fleet import Fleet
 from shared.geometry import SegmentAxis, segment_from_pose_floats, yaw_from_quaternion_floats
 from shared.models.base import Quaternion, Vec3
 from shared.models.pose import PoseQuality
@@ -57,9 +58,9 @@ class BodySpec:
         object.__setattr__(self, "json_head", b'{"v":1,"body":' + to_json(self.id) + b",")
 
 
-def body_specs(fleet: object) -> list[BodySpec]:
+def body_specs(fleet: Fleet) -> list[BodySpec]:
     """Every fleet body, drones first."""
-    members = list(fleet.drones) + list(fleet.bodies)  # type: ignore[attr-defined]
+    members = list(fleet.drones) + list(fleet.bodies)
     return [BodySpec(m.id, m.mocap_name, m.marker_span_m, m.segment_axis) for m in members]
 
 

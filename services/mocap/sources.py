@@ -29,6 +29,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
+from shared.fleet import Fleet
 from shared.keys import ANY_PREFIX
 from shared.models.pose import BodyPose
 from shared.natnet import NAT_CONNECT, NAT_SERVERINFO, message_id, packet
@@ -70,10 +71,10 @@ def natnet_ping(host: str, port: int, timeout_s: float = 0.5) -> bool:
     return False
 
 
-def mock_rigid_bodies(fleet: object) -> str:
+def mock_rigid_bodies(fleet: Fleet) -> str:
     """libmotioncapture mock's ``rigid_bodies`` option: each fleet body at its start pose."""
     parts = []
-    members = list(fleet.drones) + list(fleet.bodies)  # type: ignore[attr-defined]
+    members = list(fleet.drones) + list(fleet.bodies)
     for m in members:
         x, y, z = m.start.position
         half = math.radians(m.start.yaw_deg) / 2.0

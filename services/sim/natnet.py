@@ -48,6 +48,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
+from shared.fleet import Fleet
 from shared.natnet import (
     DEFAULT_GROUP,
     NAT_CONNECT,
@@ -478,17 +479,17 @@ class NatNetServer:
 # ---------------------------------------------------------------- the arena
 
 
-def natnet_options_from_fleet(fleet: object, **overrides: object) -> NatNetOptions:
+def natnet_options_from_fleet(fleet: Fleet, **overrides: object) -> NatNetOptions:
     """NatNet options matching what `wingman mocap` will connect to for this fleet.
 
     The address is ``mocap.host``, the command port ``mocap.options.port_command``
     (1510 if unset), and the up axis the mocap section's.
     """
-    mocap = fleet.mocap  # type: ignore[attr-defined]
+    mocap = fleet.mocap
     base: dict[str, object] = {
         "address": mocap.host,
         "command_port": int(mocap.options.get("port_command", 1510)),
-        "data_port": fleet.sim.natnet_data_port,  # type: ignore[attr-defined]
+        "data_port": fleet.sim.natnet_data_port,
         "up_axis": mocap.effective_up_axis if mocap.source == "optitrack" else "y",
         "rate_hz": mocap.rate_hz,
     }
@@ -497,7 +498,7 @@ def natnet_options_from_fleet(fleet: object, **overrides: object) -> NatNetOptio
 
 
 def serve_arena(
-    fleet: object,
+    fleet: Fleet,
     pose_source: PoseSource,
     options: NatNetOptions | None = None,
     *,
@@ -510,7 +511,7 @@ def serve_arena(
     ``on_occlusion`` gets rigid-body names.
     The caller owns the returned, started server and must :meth:`~NatNetServer.stop` it.
     """
-    members = list(fleet.drones) + list(fleet.bodies)  # type: ignore[attr-defined]
+    members = list(fleet.drones) + list(fleet.bodies)
     names = {m.id: m.mocap_name for m in members}
     options = options or natnet_options_from_fleet(fleet)
     occlusions = tuple(

@@ -32,6 +32,7 @@ from typing import Protocol
 
 import numpy as np
 
+from shared.fleet import BodyConfig, Fleet
 from shared.models.pointer import PointerSet
 from shared.trajectory import Track, read_trajectory
 
@@ -163,38 +164,38 @@ def _axis(text: str) -> tuple[float, float, float]:
     return (sign * base[0], sign * base[1], sign * base[2])
 
 
-def pointer_body(fleet: object) -> object | None:
+def pointer_body(fleet: Fleet) -> BodyConfig | None:
     """The fleet's pointer: the body with id 'pointer', else its first non-drone body."""
-    bodies = list(fleet.bodies)  # type: ignore[attr-defined]
+    bodies = list(fleet.bodies)
     for b in bodies:
         if b.id == "pointer":
             return b
     return bodies[0] if bodies else None
 
 
-def parse_pointer_script(spec: str, fleet: object) -> PointerScript:
+def parse_pointer_script(spec: str, fleet: Fleet) -> PointerScript:
     """The script ``spec`` names, starting from the fleet pointer's start pose."""
     body = pointer_body(fleet)
-    start = tuple(body.start.position) if body is not None else (0.0, 0.0, 1.0)  # type: ignore[attr-defined]
-    yaw = math.radians(body.start.yaw_deg) if body is not None else 0.0  # type: ignore[attr-defined]
+    start = tuple(body.start.position) if body is not None else (0.0, 0.0, 1.0)
+    yaw = math.radians(body.start.yaw_deg) if body is not None else 0.0
     kind, _, rest = spec.strip().partition(":")
     if kind in ("still", "zenoh"):
         return Still(start, yaw)  # type: ignore[arg-type]
     if kind == "file":
         if not rest:
             raise ValueError("file: needs a path, e.g. file:runs/pointer.tum")
-        name = body.id if body is not None else "pointer"  # type: ignore[attr-defined]
+        name = body.id if body is not None else "pointer"
         samples = read_trajectory(Path(rest), name)
         mine = [s for s in samples if s.body in (name, Path(rest).stem)] or samples
         return FromFile(Track(mine))
     kv = _kv(rest)
     try:
         if kind in ("fig4", "fig5"):
-            drones = list(fleet.drones)  # type: ignore[attr-defined]
+            drones = list(fleet.drones)
             toward = kv.get("toward", drones[0].id if drones else None)
             if toward is None:
                 raise ValueError("fig4/fig5 need a drone to move toward or away from")
-            target = fleet.drone(toward).start.position  # type: ignore[attr-defined]
+            target = fleet.drone(toward).start.position
             d = np.array(target[:2], dtype=float) - np.array(start[:2], dtype=float)
             norm = float(np.linalg.norm(d))
             if norm < 1e-9:
@@ -238,8 +239,8 @@ class ScriptedArena:
     at a pose, where it then stays.
     """
 
-    def __init__(self, fleet: object, script: PointerScript | None = None) -> None:
-        members = list(fleet.drones) + list(fleet.bodies)  # type: ignore[attr-defined]
+    def __init__(self, fleet: Fleet, script: PointerScript | None = None) -> None:
+        members = list(fleet.drones) + list(fleet.bodies)
         self._base: dict[str, Pose] = {
             m.id: (
                 np.array(m.start.position, dtype=float),
@@ -248,7 +249,7 @@ class ScriptedArena:
             for m in members
         }
         pointer = pointer_body(fleet)
-        self._pointer_id: str | None = pointer.id if pointer is not None else None  # type: ignore[attr-defined]
+        self._pointer_id: str | None = pointer.id if pointer is not None else None
         self._script = script
         self._live: dict[str, Pose] = {}
         self._lock = threading.Lock()
