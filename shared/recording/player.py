@@ -95,7 +95,7 @@ class _ReadAhead:
                 if self.error is not None:
                     raise self.error
                 return
-            yield item  # type: ignore[misc]
+            yield item  # type: ignore[misc]  # all but _END on the queue is a RecordedMessage
 
 
 def _wait_until(deadline: float, stop: threading.Event, clock: Callable[[], float]) -> bool:
@@ -173,8 +173,8 @@ def replay(
             for message in reader:
                 if first_log is None:
                     first_log = message.log_time_ns
-                    if pass_start is None:
-                        pass_start = clock()
+                if pass_start is None:  # the first message of the first pass
+                    pass_start = clock()
                 offset = (message.log_time_ns - first_log) / 1e9 / speed
                 last_offset = max(last_offset, offset)
                 if not _wait_until(pass_start + offset, stop, clock):
@@ -193,6 +193,7 @@ def replay(
             # The next pass starts where this one ended.
             assert pass_start is not None
             pass_start += last_offset
+        return stats
     finally:
         reader_stop.set()
         for publisher in publishers.values():

@@ -216,6 +216,17 @@ def test_stop_ends_a_replay_early(zenoh_router: str, tmp_path: Path) -> None:
     assert stats.total() == 1
 
 
+def test_a_replay_stopped_before_its_first_pass_still_returns_its_stats(
+    zenoh_router: str, recording: Path
+) -> None:
+    stop = threading.Event()
+    stop.set()  # SIGTERM before the first message, or between two passes of a loop
+    with Bus(ZenohOptions(connect=(zenoh_router,))) as player:
+        stats = replay(player, recording, loop=True, stop=stop)
+    assert stats.total() == 0
+    assert stats.passes == 0
+
+
 def test_the_bad_speeds_and_key_expressions_are_refused(zenoh_router: str, recording: Path) -> None:
     assert run_replay(zenoh_router, str(recording), "--speed", "0").returncode == 2
     assert run_replay(zenoh_router, str(recording), "--keys", "a//b").returncode == 2
