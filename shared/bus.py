@@ -24,10 +24,10 @@ import logging
 import os
 import threading
 from collections import Counter
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Generic, Literal, TypeVar
+from typing import Any, Generic, Literal, TypeVar
 
 import zenoh
 from pydantic import BaseModel, ValidationError
@@ -252,7 +252,7 @@ class Bus:
         """This session's Zenoh id."""
         return str(self._opened().zid())
 
-    def publisher(self, key: str, *, express: bool = True) -> Publisher:
+    def publisher(self, key: str, *, express: bool = True) -> Publisher[BaseModel]:
         """A typed publisher on ``key``. ``express`` sends at once, unbatched."""
         return Publisher(self._declare_publisher(key, express=express))
 
@@ -289,7 +289,7 @@ class Bus:
         callback: Callable[[M], None],
         *,
         only: Callable[[str], bool] | None = None,
-    ) -> zenoh.Subscriber:
+    ) -> zenoh.Subscriber[None]:
         """Call ``callback`` with each valid ``model`` on ``key``; drop and count the rest.
 
         ``only``, if given, is asked first with each sample's key: a sample it
@@ -317,7 +317,7 @@ class Bus:
         key: str,
         on_put: Callable[[str, bytes], None],
         on_delete: Callable[[str], None] | None = None,
-    ) -> zenoh.Subscriber:
+    ) -> zenoh.Subscriber[None]:
         """Call ``on_put(key, payload)`` with each put's bytes, undecoded, and
         ``on_delete(key)`` with each delete (ignored if None). A callback that
         raises is logged; the subscription goes on."""
@@ -336,7 +336,7 @@ class Bus:
 
     def watch_alive(
         self, on_change: Callable[[str, bool], None], key: str = ""
-    ) -> zenoh.Subscriber:
+    ) -> zenoh.Subscriber[None]:
         """Call ``on_change(token_key, alive)`` as liveliness tokens under ``key`` (default:
         all) appear (True) and vanish (False); the tokens alive already come first."""
         handler = _sample_handler(
@@ -350,7 +350,7 @@ class Bus:
 
     def serve(
         self, key: str, answer: Callable[[str], Iterable[tuple[str, BaseModel]]]
-    ) -> zenoh.Queryable:
+    ) -> zenoh.Queryable[None]:
         """Answer queries on ``key``: ``answer(selector_key)`` yields (key, message) replies."""
 
         def on_query(query: zenoh.Query) -> None:
@@ -399,6 +399,6 @@ def _sample_handler(
 
 
 def _short(err: ValidationError) -> str:
-    first = err.errors()[0] if err.errors() else {}
+    first: Mapping[str, Any] = err.errors()[0] if err.errors() else {}
     loc = ".".join(str(p) for p in first.get("loc", ()))
     return f"{err.error_count()} error(s), first at '{loc}': {first.get('msg', err)}"

@@ -127,7 +127,7 @@ def _segment_floats(segment: object, name: str) -> Segment6:
         if type(first) is tuple and type(second) is tuple and len(first) == len(second) == 3:
             values = first + second
             if all(type(v) is float for v in values) and _all_finite(values):
-                return values  # type: ignore[return-value]
+                return values
     try:
         arr = np.array(segment, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -136,7 +136,7 @@ def _segment_floats(segment: object, name: str) -> Segment6:
         raise GeometryError(f"{name} must have shape (2, 3), got {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise GeometryError(f"{name} has non-finite coordinates (NaN or inf): {arr.tolist()}")
-    return tuple(arr.ravel().tolist())  # type: ignore[return-value]
+    return tuple(arr.ravel().tolist())  # type: ignore[return-value]  # shape (2, 3): six floats
 
 
 def _as_segment(segment: object, name: str) -> tuple[Segment6, float, float]:

@@ -178,7 +178,8 @@ def slerp(q0: np.ndarray, q1: np.ndarray, a: float) -> np.ndarray:
         q1, dot = -q1, -dot
     if dot > 0.9995:
         q = q0 + a * (q1 - q0)
-        return q / np.linalg.norm(q)
+        unit: np.ndarray = q / np.linalg.norm(q)
+        return unit
     theta = math.acos(dot)
     s = math.sin(theta)
     return (math.sin((1 - a) * theta) / s) * q0 + (math.sin(a * theta) / s) * q1

@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from functools import lru_cache
 
@@ -177,7 +178,9 @@ def _clip(x: float, lim: float = 1.0) -> float:
 
 def _finite3(v: npt.ArrayLike, name: str) -> tuple[float, float, float]:
     try:
-        x, y, z = v.tolist() if isinstance(v, np.ndarray) else v  # type: ignore[misc]
+        # ArrayLike admits scalars and strings: anything but three numbers raises below.
+        values: Sequence[float] = v.tolist() if isinstance(v, np.ndarray) else v  # type: ignore[assignment]
+        x, y, z = values
         x, y, z = float(x), float(y), float(z)
     except (TypeError, ValueError):
         raise GeometryError(f"{name} must be 3 numbers, got {v!r}") from None

@@ -92,7 +92,7 @@ class VelocityEstimator:
             frame_seq: the mocap frame number, if known; a repeat is ignored.
         """
         try:
-            if type(position) is tuple:  # the hot path: plain floats
+            if isinstance(position, tuple):  # the hot path: plain floats
                 x, y, z = (float(v) for v in position)
             else:
                 x, y, z = (float(v) for v in np.asarray(position, dtype=np.float64).reshape(3))

@@ -299,7 +299,7 @@ def recording_parts(path: str | Path) -> list[Path]:
     path = Path(path)
     if path.exists():
         return [path]
-    parts = []
+    parts: list[Path] = []
     while part_path(path, len(parts)).exists():
         parts.append(part_path(path, len(parts)))
     if not parts:

@@ -47,7 +47,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib import metadata as importlib_metadata
 from pathlib import Path
-from typing import IO, Literal
+from typing import IO, Literal, TypeGuard
 
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 from pydantic import BaseModel, ValidationError
@@ -105,7 +105,7 @@ def parse_json(payload: bytes) -> object:
     return json.loads(payload, parse_constant=_not_json_constant)
 
 
-def _valid_time(value: object) -> bool:
+def _valid_time(value: object) -> TypeGuard[int]:
     return type(value) is int and 0 <= value < _MAX_U64
 
 
