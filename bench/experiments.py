@@ -23,10 +23,11 @@ import tempfile
 import time
 from pathlib import Path
 
-from services.experiment.results import COLUMNS, machine, outcome, paper_row, slave_row
+from services.experiment.results import COLUMNS, outcome, paper_row, slave_row
 from services.experiment.runner import RunRecord, run_once
 from services.experiment.scenarios import scenario
 from services.report.reference import paper_reference
+from shared.host import describe_machine
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "benchmarks.md"
@@ -119,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
                     results[name].append(
                         run_once(s, law, out / name / f"{law}-{k}", duration_s=duration)
                     )
-        where = machine()
+        where = describe_machine()
     text = table(results)
     print(text)
     print(f"machine: {where}", file=sys.stderr)
