@@ -32,6 +32,7 @@ import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypedDict
 
 import numpy as np
 
@@ -43,8 +44,19 @@ from bench.offline import Trace, line, paper_spec, paper_start, run, still  # no
 from services.report.metrics import ErrorSeries, Tolerances, compute_metrics  # noqa: E402
 from services.report.reference import PAPER_REFERENCES  # noqa: E402
 from shared.fleet import SimDynamicsConfig  # noqa: E402
+from shared.models import Law  # noqa: E402
 
-NOISE = {"noise_m": 0.0005, "jitter_ms": 0.5}
+
+class Noise(TypedDict):
+    """The mocap noise of a run (:func:`bench.offline.run`'s arguments)."""
+
+    noise_m: float
+    jitter_ms: float
+
+
+NOISE: Noise = {"noise_m": 0.0005, "jitter_ms": 0.5}
+#: Both laws, the paper's first.
+LAWS: tuple[Law, ...] = ("paper", "default")
 OFFLINE = "## Convergence (offline, the simulator's airframe model)"
 CLOSED = "## Convergence (closed loop, real processes)"
 TOL = Tolerances(0.1, 3.0)
@@ -164,7 +176,7 @@ def trial_row(law: str, which: str, runs: Sequence[TrialNumbers]) -> str:
 
 def offline_trials(seeds: range) -> list[str]:
     rows = []
-    for law in ("paper", "default"):
+    for law in LAWS:
         for which in TRIALS:
             runs = []
             for seed in seeds:
@@ -203,7 +215,7 @@ def model_error() -> list[str]:
 
 def moving() -> list[str]:
     rows = []
-    for law in ("paper", "default"):
+    for law in LAWS:
         (s,) = run(
             [paper_spec(law)],
             [((0.0, 2.0, 1.0), -math.pi / 2)],
@@ -329,7 +341,7 @@ def closed_section(runs: int) -> str:
         print(f"closed-loop run {seed + 1}/{runs} done", file=sys.stderr)
     rows = [
         trial_row(law, which, [r[f"{law}/{which}"] for r in results])
-        for law in ("paper", "default")
+        for law in LAWS
         for which in TRIALS
     ]
     return "\n".join(

@@ -384,7 +384,7 @@ def probe_stages(probe: Path, frames: dict[int, int]) -> list[tuple[str, list[fl
             elif kind == "command_in":
                 gw_in.setdefault(seq, (r[2], r[3]))
             elif kind == "sent":
-                sent.setdefault(seq, tuple(r[2:6]))  # type: ignore[arg-type]
+                sent.setdefault(seq, tuple(r[2:6]))
     out: dict[str, list[float]] = {name: [] for name, _, _ in STAGES}
     for seq, (m0, m1) in made.items():
         if seq not in frames or seq not in gw_in or seq not in sent or seq not in decoded:

@@ -30,7 +30,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -129,8 +129,8 @@ class Result:
     #: Per measured frame, ns: (extraction, gate + encode, puts); they add up to the latency.
     stages_ns: list[tuple[int, int, int]] = field(default_factory=list)
 
-    def pct(self, q: float, values: object = None) -> float:
-        s = sorted(self.latencies_ns if values is None else values)  # type: ignore[arg-type]
+    def pct(self, q: float, values: Sequence[float] | None = None) -> float:
+        s = sorted(self.latencies_ns if values is None else values)
         return s[min(len(s) - 1, int(q * len(s)))] / 1e6 if s else float("nan")
 
     def row(self) -> str:

@@ -29,9 +29,9 @@ from services.sim.dynamics import AirframeState, Setpoint, SimAirframe
 from shared.airframe import Airframe
 from shared.ardrone import Pcmd, decode_command
 from shared.fleet import ControlConfig, SimDynamicsConfig
-from shared.geometry import FloatArray, formation_error, segment_from_pose
+from shared.geometry import FloatArray, SegmentAxis, formation_error, segment_from_pose
 from shared.laws.protocol import ControlLaw
-from shared.models import BodyPose, FormationSpec
+from shared.models import BodyPose, FormationSpec, Law
 
 #: where the master's path starts and the paper's trials put the pointer, m
 POINTER_AT = (0.0, 0.0, 1.0)
@@ -159,9 +159,10 @@ class SimPlant:
         self.move_bias_mps2 = move_bias_mps2
         self._setpoint = HOVER
         # Airborne and hovering: the hover setpoint already through the dead time.
-        start = tuple(float(v) for v in position)
+        x, y, z = position
+        start = (float(x), float(y), float(z))
         while True:
-            self.airframe.state.position = start  # type: ignore[assignment]
+            self.airframe.state.position = start
             self.airframe.state.velocity = (0.0, 0.0, 0.0)
             if self.airframe.applied == HOVER:
                 break
@@ -222,9 +223,9 @@ def _pose(
     position: tuple[float, float, float],
     yaw: float,
     span: float,
-    axis: str,
+    axis: SegmentAxis,
 ) -> BodyPose:
-    seg = segment_from_pose(position, yaw, span, axis)  # type: ignore[arg-type]
+    seg = segment_from_pose(position, yaw, span, axis)
     half = yaw / 2.0
     return BodyPose(
         body=body,
@@ -233,7 +234,7 @@ def _pose(
         position=position,
         quaternion=(0.0, 0.0, math.sin(half), math.cos(half)),
         yaw=yaw,
-        segment=(tuple(seg[0]), tuple(seg[1])),  # type: ignore[arg-type]
+        segment=(tuple(seg[0]), tuple(seg[1])),
         tracked=True,
         quality="ok",
     )
@@ -301,13 +302,13 @@ def run(
         noisy = (lambda v: v + rng.gauss(0.0, noise_m)) if noise_m > 0 else (lambda v: v)
         pointer = _pose(
             "pointer", seq, stamp, tuple(noisy(c) for c in p_pos), p_yaw, pointer_span_m, "+x"
-        )  # type: ignore[arg-type]
+        )
         poses = [
             _pose(
                 f"d{k + 1}",
                 seq,
                 stamp,
-                tuple(noisy(c) for c in s.plant.state.position),  # type: ignore[arg-type]
+                tuple(noisy(c) for c in s.plant.state.position),
                 s.plant.state.yaw,
                 s.tracker.spec.slave_length_m,
                 "+y",
@@ -321,7 +322,7 @@ def run(
             if pacers[k].ready(round(t * 1e9)):
                 res = s.tracker.step(poses[k], master)
                 hovering[k] = res.converged
-                s.plant.send("hover" if res.converged else "move", tuple(res.u))  # type: ignore[arg-type]
+                s.plant.send("hover" if res.converged else "move", tuple(res.u))
             # Truth, from the exact segments.
             if s.master is None:
                 m_seg = segment_from_pose(p_pos, p_yaw, pointer_span_m, "+x")
@@ -361,8 +362,8 @@ def paper_start(
     return ((0.0, y, POINTER_AT[2] - dz_m), yaw)
 
 
-def paper_spec(law: str) -> FormationSpec:
+def paper_spec(law: Law) -> FormationSpec:
     """The paper's rectangle: Lp = Lq = 0.5 m, L = 2.0 m, Δ = 0.1 m, δ = 3°."""
     return FormationSpec(
         master="pointer", shape="rectangle", distance_m=2.0, master_span_m=0.5, law=law
-    )  # type: ignore[arg-type]
+    )

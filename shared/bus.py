@@ -38,6 +38,7 @@ log = logging.getLogger(__name__)
 
 M = TypeVar("M", bound=BaseModel)
 E = TypeVar("E")
+T = TypeVar("T")
 Mode = Literal["client", "peer", "router"]
 JSON = zenoh.Encoding.APPLICATION_JSON
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
@@ -124,12 +125,14 @@ def zenoh_options(
     ``mode``, ``prefix`` attributes), and the defaults.
     """
 
-    def pick(cli: object, env: object, fleet_attr: str, default: object) -> object:
+    def pick(cli: T | None, env: T | None, fleet_attr: str, default: T) -> T:
         if cli is not None:
             return cli
         if env is not None:
             return env
-        value = getattr(fleet_zenoh, fleet_attr, None) if fleet_zenoh is not None else None
+        value: T | None = (
+            getattr(fleet_zenoh, fleet_attr, None) if fleet_zenoh is not None else None
+        )
         return default if value is None else value
 
     cli = vars(args) if args is not None else {}
@@ -140,12 +143,12 @@ def zenoh_options(
     config_file = pick(cli.get("zenoh_config"), os.environ.get(ENV_CONFIG), "config_file", None)
     scouting = pick(cli.get("multicast_scouting"), None, "multicast_scouting", False)
     return ZenohOptions(
-        mode=mode,  # type: ignore[arg-type]
-        connect=tuple(connect),  # type: ignore[arg-type]
-        listen=tuple(listen),  # type: ignore[arg-type]
+        mode=mode,
+        connect=tuple(connect),
+        listen=tuple(listen),
         multicast_scouting=bool(scouting),
         prefix=str(prefix),
-        config_file=Path(config_file) if config_file else None,  # type: ignore[arg-type]
+        config_file=Path(config_file) if config_file else None,
     )
 
 
@@ -315,8 +318,8 @@ class Bus:
     def subscribe_raw(
         self,
         key: str,
-        on_put: Callable[[str, bytes], None],
-        on_delete: Callable[[str], None] | None = None,
+        on_put: Callable[[str, bytes], object],
+        on_delete: Callable[[str], object] | None = None,
     ) -> zenoh.Subscriber[None]:
         """Call ``on_put(key, payload)`` with each put's bytes, undecoded, and
         ``on_delete(key)`` with each delete (ignored if None). A callback that
@@ -382,7 +385,7 @@ class Bus:
 
 
 def _sample_handler(
-    on_put: Callable[[str, bytes], None], on_delete: Callable[[str], None] | None
+    on_put: Callable[[str, bytes], object], on_delete: Callable[[str], object] | None
 ) -> Callable[[zenoh.Sample], None]:
     """A zenoh sample callback: puts to ``on_put``, deletes to ``on_delete``; never raises."""
 

@@ -27,6 +27,8 @@ from shared.geometry import SegmentAxis
 from shared.keys import DEFAULT_PREFIX
 from shared.models.base import BodyId
 
+#: The vertical axis of the frame a mocap system streams in.
+UpAxis = Literal["y", "z"]
 Port = Annotated[int, Field(ge=1, le=65535)]
 Length = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 
@@ -239,7 +241,7 @@ class MocapSection(Section):
     rate_hz: float = Field(
         default=120.0, gt=0, le=10000, description="the mocap frame rate; drops are gaps past it"
     )
-    up_axis: Literal["y", "z"] | None = Field(
+    up_axis: UpAxis | None = Field(
         default=None,
         description="the vendor frame's up axis; default 'y' for optitrack (Motive's default), "
         "'z' for the others",
@@ -255,7 +257,7 @@ class MocapSection(Section):
     )
 
     @property
-    def effective_up_axis(self) -> Literal["y", "z"]:
+    def effective_up_axis(self) -> UpAxis:
         """The up axis in force: the configured one, else the source's usual one."""
         if self.up_axis is not None:
             return self.up_axis

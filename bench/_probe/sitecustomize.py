@@ -16,6 +16,7 @@ import json
 import os
 import sys
 import time
+from typing import Any
 
 
 def _install(out_dir: str) -> None:
@@ -30,7 +31,7 @@ def _install(out_dir: str) -> None:
 
     decode = bus.decode
 
-    def timed_decode(model, payload):  # type: ignore[no-untyped-def]
+    def timed_decode(model: type[Any], payload: bytes) -> Any:
         t0 = time.time_ns()
         message = decode(model, payload)
         t1 = time.time_ns()
@@ -43,19 +44,27 @@ def _install(out_dir: str) -> None:
     bus.decode = timed_decode
     if role == "controller":
         from services.controller import loop
+        from shared.models import FlightMode
 
         publish = loop.Controller._publish_command
 
-        def timed_publish(self, now, mode, u, frame_seq):  # type: ignore[no-untyped-def]
+        def timed_publish(
+            self: loop.Controller,
+            now: int,
+            mode: FlightMode,
+            u: tuple[float, float, float, float],
+            frame_seq: int | None,
+        ) -> None:
             t0 = time.time_ns()
             publish(self, now, mode, u, frame_seq)
             records.append(("command_out", frame_seq, t0, time.time_ns()))
 
-        loop.Controller._publish_command = timed_publish  # type: ignore[method-assign]
+        loop.Controller._publish_command = timed_publish  # type: ignore[method-assign]  # the probe wraps it
     else:
         from services.gateway import gateway as main
+        from shared.models import FlightCommand
 
-        def timed_on_command(self, command):  # type: ignore[no-untyped-def]
+        def timed_on_command(self: main.Gateway, command: FlightCommand) -> None:
             t0 = time.time_ns()
             with self.lock:
                 t1 = time.time_ns()
@@ -65,7 +74,7 @@ def _install(out_dir: str) -> None:
                 t3 = time.time_ns()
             records.append(("sent", command.frame_seq, t0, t1, t2, t3))
 
-        main.Gateway.on_command = timed_on_command  # type: ignore[method-assign]
+        main.Gateway.on_command = timed_on_command  # type: ignore[method-assign]  # the probe wraps it
 
 
 if os.environ.get("WINGMAN_BENCH_PROBE"):

@@ -13,13 +13,14 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
+from typing import Any
 
 from prometheus_client import CollectorRegistry, Counter, Histogram, generate_latest
 from prometheus_client.core import GaugeMetricFamily, Metric
 from prometheus_client.registry import Collector
 
-from services.api.live import Snapshot
+from services.api.live import Seen, Snapshot
 
 CONTENT_TYPE = "text/plain; version=0.0.4; charset=utf-8"
 
@@ -86,11 +87,12 @@ class _LiveCollector(Collector):
             snap = self._metrics._snapshot()
             for drone, seen in sorted(snap.statuses.items()):
                 error.add_metric([drone], seen.message.distance_m)
-            for kind, table in (
+            tables: tuple[tuple[str, Mapping[str, Seen[Any]]], ...] = (
                 ("pose", snap.poses),
                 ("telemetry", snap.telemetry),
                 ("formation_status", snap.statuses),
-            ):
+            )
+            for kind, table in tables:
                 for body, item in sorted(table.items()):
                     age.add_metric([kind, body], item.age_s(snap.now_ns))
         yield error

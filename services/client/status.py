@@ -27,7 +27,7 @@ def row(drone: dict[str, Any]) -> list[str]:
     tm = telemetry["message"] if telemetry else None
     return [
         drone["id"],
-        f"{tm['link']} ({age(telemetry['age_s'])})" if tm else "-",
+        f"{tm['link']} ({age(telemetry['age_s'])})" if telemetry and tm else "-",
         f"{tm['battery_pct']}%" if tm else "-",
         ("yes" if tm["flying"] else "no") + (" EMERGENCY" if tm["emergency"] else "")
         if tm

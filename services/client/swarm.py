@@ -22,7 +22,7 @@ from collections.abc import Callable, Iterator, Mapping
 from typing import Any
 
 from services.client.http import DEFAULT_URL, ApiClient
-from shared.models import FormationAssignment, FormationSpec
+from shared.models import FormationAssignment, FormationShapeName, FormationSpec
 
 
 class Drone:
@@ -58,7 +58,9 @@ class Drone:
         """Leave the emergency state."""
         self._command("reset")
 
-    def follow(self, master: str, shape: str = "rectangle", **spec: Any) -> FormationAssignment:
+    def follow(
+        self, master: str, shape: FormationShapeName = "rectangle", **spec: Any
+    ) -> FormationAssignment:
         """Hold ``shape`` behind ``master``; ``spec`` takes FormationSpec fields (distance_m, m)."""
         body = FormationSpec(master=master, shape=shape, **spec).model_dump(mode="json")
         return FormationAssignment.model_validate(

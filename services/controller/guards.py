@@ -64,11 +64,11 @@ def command_world(u: npt.ArrayLike, yaw: float, model: GuardModel) -> tuple[Floa
 
 
 def separation_conflict(
-    position: npt.ArrayLike,
-    velocity: npt.ArrayLike,
+    position: Iterable[float],
+    velocity: Iterable[float],
     u: npt.ArrayLike,
     yaw: float,
-    others: Iterable[tuple[str, npt.ArrayLike]],
+    others: Iterable[tuple[str, Iterable[float]]],
     min_separation_m: float,
     model: GuardModel | None = None,
 ) -> str:
@@ -85,10 +85,10 @@ def separation_conflict(
     """
     # Every frame runs this and almost never finds a body near: look for one
     # first, on plain floats, and work out the command's motion only then.
-    px, py, pz = (float(c) for c in position)  # type: ignore[union-attr]
+    px, py, pz = (float(c) for c in position)
     near: list[tuple[str, float, float, float, float]] = []
     for name, other in others:
-        ox, oy, oz = (float(c) for c in other)  # type: ignore[union-attr]
+        ox, oy, oz = (float(c) for c in other)
         rx, ry, rz = ox - px, oy - py, oz - pz
         dist = math.sqrt(rx * rx + ry * ry + rz * rz)
         if dist < min_separation_m:
@@ -96,7 +96,7 @@ def separation_conflict(
     if not near:
         return ""
     model = model or GuardModel()
-    vx, vy, vz = (float(c) for c in velocity)  # type: ignore[union-attr]
+    vx, vy, vz = (float(c) for c in velocity)
     a_xy, climb = command_world(u, yaw, model)
     # Where the command is taking the slave over the next reaction time.
     t = model.reaction_s

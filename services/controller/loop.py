@@ -454,7 +454,7 @@ class Controller:
             frame_seq=frame_seq,
             command_rate_hz=None if rate is None else round(rate, 2),
             lagging=lagging,
-            **fields,  # type: ignore[arg-type]
+            **fields,  # type: ignore[arg-type]  # pydantic validates them
         )
         self._status_pub.put(status)
         self._last_status_ns = now

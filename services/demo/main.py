@@ -46,7 +46,7 @@ def chain(slaves: list[str], spans: dict[str, float], root: str) -> dict[str, Fo
         lengths = {"master_span_m": spans[master], "slave_span_m": spans[slave]}
         if shape != "square":
             lengths["distance_m"] = 2.0 if i == 0 else 1.5
-        specs[slave] = FormationSpec(master=master, shape=shape, **lengths)
+        specs[slave] = FormationSpec.model_validate({"master": master, "shape": shape, **lengths})
         master = slave
     return specs
 

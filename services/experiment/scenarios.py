@@ -98,7 +98,7 @@ class Goal:
         if any(e is None for e in errors):
             missing = [s.drone for s, e in zip(slaves, errors, strict=True) if e is None]
             return False, f"no steady error for {', '.join(missing)}"
-        values = [float(e) for e in errors]  # type: ignore[arg-type]
+        values = [float(e) for e in errors if e is not None]
         assert self.value is not None
         if self.kind == "steady_error":
             worst = max(values)

@@ -62,7 +62,7 @@ def telemetry_from_navdata(drone: str, navdata: Navdata, stamp_ns: int) -> Telem
             pitch=-demo.pitch_rad + 0.0,
             yaw=math.remainder(-demo.yaw_rad, math.tau) + 0.0,
         )
-    return Telemetry(**fields)  # type: ignore[arg-type]
+    return Telemetry(**fields)  # type: ignore[arg-type]  # pydantic validates them
 
 
 def lost_telemetry(drone: str, stamp_ns: int) -> Telemetry:

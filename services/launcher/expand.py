@@ -381,7 +381,7 @@ def _health(
     }
     if hc.http is not None:
         url = _sub(hc.http, ("healthcheck", "http"), values, environ)
-        return HealthSpec("http", url, **timing)  # type: ignore[arg-type]
+        return HealthSpec("http", url, **timing)  # type: ignore[arg-type]  # the compose model's types
     if hc.liveliness is not None:
         # A process that holds several drones is healthy once every drone's token is.
         keys = Keys(values.get("prefix", DEFAULT_PREFIX))
@@ -391,13 +391,13 @@ def _health(
             )
             for d in (group or (values.get("drone", ""),))
         )
-        return HealthSpec("liveliness", " ".join(alive), keys=alive, **timing)  # type: ignore[arg-type]
+        return HealthSpec("liveliness", " ".join(alive), keys=alive, **timing)  # type: ignore[arg-type]  # the compose model's types
     assert hc.test is not None
     test = tuple(
         _sub(a, ("healthcheck", "test", i), values, environ) for i, a in enumerate(hc.test)
     )
     shown = test[1] if test[0] == "CMD-SHELL" else shlex.join(test[1:])
-    return HealthSpec("command", shown, command=test, **timing)  # type: ignore[arg-type]
+    return HealthSpec("command", shown, command=test, **timing)  # type: ignore[arg-type]  # the compose model's types
 
 
 def _ordered(specs: Mapping[str, ServiceSpec]) -> dict[str, ServiceSpec]:

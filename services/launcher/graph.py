@@ -149,14 +149,14 @@ class Graph:
 
     def wait_until(
         self,
-        condition: Callable[[], bool],
+        condition: Callable[[], object],
         timeout_s: float,
         what: str,
         *,
         ignore: tuple[type[Exception], ...] = (),
         stop: threading.Event | None = None,
     ) -> bool:
-        """Poll ``condition`` until it holds (True) or ``stop`` is set (False).
+        """Poll ``condition`` until it holds (is truthy: True) or ``stop`` is set (False).
 
         ``condition`` raising one of ``ignore`` counts as not yet. GraphError if
         the graph goes down first or ``timeout_s`` passes.

@@ -200,7 +200,8 @@ def load_plan(
     ).resolve()
     fleet = fleet_path(args, compose, project_dir)
     profiles = active_profiles(sim=args.sim, record=not args.no_record, extra=args.profile)
-    drones, source = ([], None)
+    drones: list[str] = []
+    source: str | None = None
     if needs_drones(compose, profiles):
         drones, source = _drone_ids(args, fleet)
     prefix = args.prefix or environ.get(ENV_PREFIX) or compose.model.x_wingman.prefix

@@ -28,6 +28,7 @@ import time
 from collections.abc import Awaitable, Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from services.launcher.expand import Plan, ServiceSpec
 from services.launcher.health import LivelinessClient, Probe, make_probe
@@ -310,7 +311,8 @@ class Runner:
         child.signal_group(signal.SIGTERM)
         force = asyncio.ensure_future(self.sup.force.wait())
         try:
-            await asyncio.wait({exited, force}, timeout=grace, return_when=asyncio.FIRST_COMPLETED)
+            waiting: set[asyncio.Future[Any]] = {exited, force}
+            await asyncio.wait(waiting, timeout=grace, return_when=asyncio.FIRST_COMPLETED)
         finally:
             force.cancel()
         if not exited.done():
@@ -461,7 +463,8 @@ class Supervisor:
             tasks = [r.task for r in self.runners.values() if r.task is not None]
             everything = asyncio.ensure_future(asyncio.gather(*tasks, return_exceptions=True))
             stop = asyncio.ensure_future(self.stop.wait())
-            await asyncio.wait({everything, stop}, return_when=asyncio.FIRST_COMPLETED)
+            either: set[asyncio.Future[Any]] = {everything, stop}
+            await asyncio.wait(either, return_when=asyncio.FIRST_COMPLETED)
             stop.cancel()
             if not everything.done():
                 self.stopping = True

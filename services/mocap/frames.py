@@ -16,23 +16,21 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Literal, get_args
+from typing import get_args
 
 from pydantic import TypeAdapter
 from pydantic_core import to_json
 from typing_extensions import TypedDict  # pydantic needs it, not typing's, before Python 3.12
 
 from services.mocap.gate import Verdict
-from shared.fleet import Fleet
+from shared.fleet import Fleet, UpAxis
 from shared.geometry import SegmentAxis, segment_from_pose_floats, yaw_from_quaternion_floats
 from shared.models.base import Quaternion, Vec3
 from shared.models.pose import PoseQuality
 
-UpAxis = Literal["y", "z"]
-
 
 def vendor_to_world(
-    position: Sequence[float], quaternion: Sequence[float], up_axis: UpAxis
+    position: Iterable[float], quaternion: Iterable[float], up_axis: UpAxis
 ) -> tuple[Vec3, Quaternion]:
     """A pose in the vendor's frame (quaternion x, y, z, w) in the world frame."""
     x, y, z = position

@@ -16,12 +16,12 @@ from collections.abc import Callable, Mapping, Sequence
 
 from services.mocap.frames import (
     BodySpec,
-    UpAxis,
     encode_body_poses,
     encode_mocap_frame,
     vendor_to_world,
 )
 from services.mocap.gate import Gate, Verdict
+from shared.fleet import UpAxis
 from shared.models.mocap import MocapStatus
 
 log = logging.getLogger("wingman.mocap")
@@ -101,7 +101,7 @@ class Ingestor:
                     verdict = observe(spec.id, None, None, recv_ns)
                 else:
                     try:
-                        p, q = vendor_to_world(raw[0], raw[1], up_axis)  # type: ignore[arg-type]
+                        p, q = vendor_to_world(raw[0], raw[1], up_axis)  # type: ignore[arg-type]  # may raise
                     except (TypeError, ValueError):
                         # A malformed reading becomes NaN, which the gate drops and counts.
                         p, q = _NAN3, _UNIT_Q

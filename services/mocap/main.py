@@ -24,6 +24,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from pydantic import BaseModel
+
 from services.mocap.frames import body_specs
 from services.mocap.gate import Gate, GateConfig
 from services.mocap.ingest import Ingestor
@@ -33,8 +35,8 @@ from services.mocap.sources import (
     ReplaySource,
     mock_rigid_bodies,
 )
-from shared.bus import Bus, add_zenoh_arguments, zenoh_options
-from shared.fleet import MocapSection, add_fleet_argument, load_fleet
+from shared.bus import Bus, Publisher, add_zenoh_arguments, zenoh_options
+from shared.fleet import MocapSection, UpAxis, add_fleet_argument, load_fleet
 
 log = logging.getLogger("wingman.mocap")
 
@@ -122,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
         source: LibmotioncaptureSource | ReplaySource = ReplaySource(
             args.file, speed=args.speed, body=args.body
         )
-        up_axis = "z"  # replay files are in the world frame already
+        up_axis: UpAxis = "z"  # replay files are in the world frame already
     else:
         options = dict(mocap.options)
         if mocap.source == "mock" and "rigid_bodies" not in options:
@@ -186,7 +188,7 @@ def run(args: argparse.Namespace) -> int:
 
 def watch(
     ingestor: Ingestor,
-    status_pub: object,
+    status_pub: Publisher[BaseModel],
     stop: threading.Event,
     done: threading.Event,
     stale_after_s: float,
@@ -201,7 +203,7 @@ def watch(
             ingestor.tick(time.time_ns())
         if now >= next_status:
             status = ingestor.status(time.time_ns())
-            status_pub.put(status)  # type: ignore[attr-defined]
+            status_pub.put(status)
             next_status = now + STATUS_PERIOD_S
             if now >= next_log:
                 next_log = now + LOG_PERIOD_S

@@ -26,6 +26,7 @@ import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from pydantic import ValidationError
 
@@ -99,7 +100,7 @@ class LibmotioncaptureSource:
         self.kind = kind
         self.host = host
         self.options = connect_options(host, options)
-        self._mc: object | None = None
+        self._mc: Any = None  # libmotioncapture's, untyped
 
     def open(self, stop: threading.Event, clock: Callable[[], float] = time.monotonic) -> bool:
         """Connect; for optitrack, first wait until the server answers. False if stopped."""
@@ -125,10 +126,10 @@ class LibmotioncaptureSource:
         if mc is None:
             raise RuntimeError("open() the source first")
         while not stop.is_set():
-            mc.waitForNextFrame()  # type: ignore[attr-defined]
+            mc.waitForNextFrame()
             recv_ns = time.time_ns()
             bodies = {}
-            for name, rb in mc.rigidBodies.items():  # type: ignore[attr-defined]
+            for name, rb in mc.rigidBodies.items():
                 r = rb.rotation
                 bodies[name] = (rb.position.tolist(), (r.x, r.y, r.z, r.w))
             yield RawFrame(recv_ns, bodies)

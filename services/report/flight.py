@@ -179,8 +179,8 @@ def load_flight(paths: str | Path | Sequence[str | Path]) -> Flight:
         elif isinstance(message, FormationAssignment):
             assignments.setdefault(message.drone, []).append(AssignmentRecord(t, message))
         elif isinstance(message, SimTruth):
-            for body in message.bodies:
-                truth.setdefault(body.body, []).append((t, body.position))
+            for seen in message.bodies:
+                truth.setdefault(seen.body, []).append((t, seen.position))
         else:
             continue
         times.append(t)

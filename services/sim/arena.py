@@ -55,8 +55,9 @@ class Pose(NamedTuple):
     quaternion: Quaternion
 
 
-#: A body's pose as a function of the simulated time, s.
-BodyMotion = Callable[[float], Pose]
+#: A body's pose as a function of the simulated time, s: any (position, quaternion)
+#: sequences (a :class:`Pose`, numpy arrays), read by :func:`as_pose`.
+BodyMotion = Callable[[float], tuple[Iterable[float], Iterable[float]]]
 
 
 @dataclass(frozen=True, slots=True)
@@ -76,7 +77,7 @@ class BodySnapshot:
     yaw: float
 
 
-def as_pose(pose: object) -> Pose:
+def as_pose(pose: tuple[Iterable[float], Iterable[float]]) -> Pose:
     """``(position, quaternion)`` of any sequences (tuples, numpy arrays) as a :class:`Pose`.
 
     The quaternion is normalised.
@@ -84,8 +85,8 @@ def as_pose(pose: object) -> Pose:
     Raises:
         ValueError: not 3 + 4 finite numbers, or a zero quaternion.
     """
-    position = tuple(float(v) for v in pose[0])  # type: ignore[index]
-    quaternion = tuple(float(v) for v in pose[1])  # type: ignore[index]
+    position = tuple(float(v) for v in pose[0])
+    quaternion = tuple(float(v) for v in pose[1])
     if len(position) != 3 or len(quaternion) != 4:
         raise ValueError("a pose is (position xyz, quaternion xyzw)")
     if not all(math.isfinite(v) for v in (*position, *quaternion)):
@@ -93,7 +94,7 @@ def as_pose(pose: object) -> Pose:
     norm = math.sqrt(sum(v * v for v in quaternion))
     if norm < 1e-9:
         raise ValueError("zero quaternion")
-    return Pose(position, tuple(v / norm for v in quaternion))  # type: ignore[arg-type]
+    return Pose(position, tuple(v / norm for v in quaternion))  # type: ignore[arg-type]  # lengths checked
 
 
 def still(pose: Pose) -> BodyMotion:
@@ -103,8 +104,9 @@ def still(pose: Pose) -> BodyMotion:
 
 def start_pose(body: BodyConfig) -> Pose:
     """A fleet body's start pose."""
-    position = tuple(float(v) for v in body.start.position)
-    return Pose(position, quaternion_from_euler(0.0, 0.0, math.radians(body.start.yaw_deg)))  # type: ignore[arg-type]
+    return Pose(
+        body.start.position, quaternion_from_euler(0.0, 0.0, math.radians(body.start.yaw_deg))
+    )
 
 
 class ScriptedBody:
@@ -132,8 +134,8 @@ class ScriptedBody:
                 self._failed = True
             self.velocity = (0.0, 0.0, 0.0)
             return
-        old = self.pose.position
-        self.velocity = tuple((n - o) / dt for n, o in zip(new.position, old, strict=True))  # type: ignore[assignment]
+        (nx, ny, nz), (ox, oy, oz) = new.position, self.pose.position
+        self.velocity = ((nx - ox) / dt, (ny - oy) / dt, (nz - oz) / dt)
         self.pose = new
 
     def snapshot(self) -> BodySnapshot:

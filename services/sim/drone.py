@@ -139,7 +139,7 @@ class SimDrone:
         self.navdata_port = drone.navdata_port
         self.firmware = params.firmware
         self.airframe = SimAirframe(
-            params.dynamics, rng, tuple(drone.start.position), math.radians(drone.start.yaw_deg)
+            params.dynamics, rng, drone.start.position, math.radians(drone.start.yaw_deg)
         )
         self.stats = FirmwareStats()
         self.phase = Phase.LANDED

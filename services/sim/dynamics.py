@@ -146,7 +146,8 @@ class SimAirframe:
         self.params = params
         self.rng = rng
         self.ground_z = float(position[2])
-        self.state = AirframeState(position=tuple(map(float, position)), yaw=_wrap(yaw))  # type: ignore[arg-type]
+        x, y, z = position
+        self.state = AirframeState(position=(float(x), float(y), float(z)), yaw=_wrap(yaw))
         self._queue: deque[tuple[float, Setpoint]] = deque()
         self._applied = OFF
         self.drift: tuple[float, float] = self._draw_drift()

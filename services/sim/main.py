@@ -34,6 +34,8 @@ import signal
 import threading
 import time
 
+from pydantic import BaseModel
+
 from services.sim.arena import Arena, Pose, still
 from services.sim.dynamics import quaternion_from_euler
 from services.sim.natnet import (
@@ -43,7 +45,7 @@ from services.sim.natnet import (
     serve_arena,
 )
 from services.sim.pointer import POINTER_HELP, parse_pointer_script, pointer_body
-from shared.bus import Bus, add_zenoh_arguments, zenoh_options
+from shared.bus import Bus, Publisher, add_zenoh_arguments, zenoh_options
 from shared.fleet import Fleet, add_fleet_argument, load_fleet
 from shared.models.pointer import PointerSet
 from shared.models.sim_events import SimEvent, SimEventKind, SimOcclude
@@ -114,7 +116,7 @@ class LivePoses:
 class Events:
     """Publishes ``SimEvent`` messages (and logs them), from any thread."""
 
-    def __init__(self, publisher: object, fleet: Fleet) -> None:
+    def __init__(self, publisher: Publisher[BaseModel], fleet: Fleet) -> None:
         self.publisher = publisher
         members = list(fleet.drones) + list(fleet.bodies)
         self._ids = {m.mocap_name: m.id for m in members}
@@ -124,7 +126,7 @@ class Events:
         event = SimEvent(stamp_ns=time.time_ns(), body=body, kind=kind, sim_time_s=sim_time_s)
         log.debug("%s %s at %.3f s", body, kind, sim_time_s)
         try:
-            self.publisher.put(event)  # type: ignore[attr-defined]
+            self.publisher.put(event)
         except Exception:
             self.failed += 1
             if self.failed == 1:
@@ -172,7 +174,7 @@ def run(args: argparse.Namespace) -> int:
         except ValueError as err:
             log.error("%s", err)
             return 2
-        arena.set_motion(pointer.id, script.pose_at)  # type: ignore[attr-defined]
+        arena.set_motion(pointer.id, script.pose_at)
     live = args.live or args.pointer.strip() == "zenoh"
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
@@ -231,12 +233,14 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _publish_truth(arena: Arena, truth: object, period: float, stop: threading.Event) -> None:
+def _publish_truth(
+    arena: Arena, truth: Publisher[BaseModel], period: float, stop: threading.Event
+) -> None:
     """Publish ``arena.truth`` every ``period`` s until ``stop``."""
     next_t = time.monotonic()
     while not stop.is_set():
         try:
-            truth.put(arena.truth(time.time_ns()))  # type: ignore[attr-defined]
+            truth.put(arena.truth(time.time_ns()))
         except Exception:
             log.exception("cannot publish the sim truth")
         next_t += period

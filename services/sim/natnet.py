@@ -41,14 +41,15 @@ import struct
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
 
-from shared.fleet import Fleet
+from shared.fleet import Fleet, UpAxis
+from shared.models.sim_events import OcclusionMode
 from shared.natnet import (
     DEFAULT_GROUP,
     NAT_CONNECT,
@@ -73,10 +74,9 @@ from shared.natnet import (
 
 log = logging.getLogger("wingman.sim.natnet")
 
-UpAxis = Literal["y", "z"]
 Transport = Literal["unicast", "multicast"]
 #: A body's pose in the world frame: position (3,) m, quaternion (x, y, z, w).
-Pose = tuple[npt.ArrayLike, npt.ArrayLike]
+Pose = tuple[Iterable[float], Iterable[float]]
 PoseSource = Callable[[], Mapping[str, Pose]]
 #: on_occlusion(body, lost, server time s): a body is lost (True) or seen again (False).
 OcclusionCallback = Callable[[str, bool, float], None]
@@ -118,7 +118,7 @@ class Occlusion:
     body: str
     start_s: float
     duration_s: float
-    mode: Literal["untracked", "missing"] = "untracked"
+    mode: OcclusionMode = "untracked"
 
     def active(self, t_s: float) -> bool:
         """Whether the body is lost at server time ``t_s``."""
@@ -140,7 +140,7 @@ def parse_occlusion(text: str) -> Occlusion:
         body=m["body"],
         start_s=float(m["start"]),
         duration_s=float(m["dur"]),
-        mode=m["mode"] or "untracked",  # type: ignore[arg-type]
+        mode=m["mode"] or "untracked",  # type: ignore[arg-type]  # the pattern allows no other
     )
 
 
@@ -288,9 +288,7 @@ class NatNetServer:
         """Seconds since :meth:`start` on the server's clock."""
         return self._clock() - self._t0
 
-    def occlude(
-        self, name: str, duration_s: float, mode: Literal["untracked", "missing"] = "untracked"
-    ) -> Occlusion:
+    def occlude(self, name: str, duration_s: float, mode: OcclusionMode = "untracked") -> Occlusion:
         """Lose rigid body ``name`` from now (the next frame) for ``duration_s`` s.
 
         Raises:
@@ -494,7 +492,7 @@ def natnet_options_from_fleet(fleet: Fleet, **overrides: object) -> NatNetOption
         "rate_hz": mocap.rate_hz,
     }
     base.update({k: v for k, v in overrides.items() if v is not None})
-    return NatNetOptions(**base)  # type: ignore[arg-type]
+    return NatNetOptions(**base)  # type: ignore[arg-type]  # the fleet's values, typed there
 
 
 def serve_arena(

@@ -33,6 +33,7 @@ from typing import Protocol
 import numpy as np
 
 from shared.fleet import BodyConfig, Fleet
+from shared.models.base import Vec3
 from shared.models.pointer import PointerSet
 from shared.trajectory import Track, read_trajectory
 
@@ -176,11 +177,11 @@ def pointer_body(fleet: Fleet) -> BodyConfig | None:
 def parse_pointer_script(spec: str, fleet: Fleet) -> PointerScript:
     """The script ``spec`` names, starting from the fleet pointer's start pose."""
     body = pointer_body(fleet)
-    start = tuple(body.start.position) if body is not None else (0.0, 0.0, 1.0)
+    start: Vec3 = body.start.position if body is not None else (0.0, 0.0, 1.0)
     yaw = math.radians(body.start.yaw_deg) if body is not None else 0.0
     kind, _, rest = spec.strip().partition(":")
     if kind in ("still", "zenoh"):
-        return Still(start, yaw)  # type: ignore[arg-type]
+        return Still(start, yaw)
     if kind == "file":
         if not rest:
             raise ValueError("file: needs a path, e.g. file:runs/pointer.tum")
@@ -204,7 +205,7 @@ def parse_pointer_script(spec: str, fleet: Fleet) -> PointerScript:
             sign = 1.0 if kind == "fig4" else -1.0
             offset = sign * distance * d / norm
             return Move(
-                start,  # type: ignore[arg-type]
+                start,
                 yaw,
                 (float(offset[0]), float(offset[1]), 0.0),
                 hold_s=float(kv.get("hold", 2.0)),
@@ -212,7 +213,7 @@ def parse_pointer_script(spec: str, fleet: Fleet) -> PointerScript:
             )
         if kind == "line":
             return Line(
-                start,  # type: ignore[arg-type]
+                start,
                 yaw,
                 _axis(kv.get("dir", "x")),
                 length=float(kv.get("length", 1.0)),
@@ -220,7 +221,7 @@ def parse_pointer_script(spec: str, fleet: Fleet) -> PointerScript:
             )
         if kind == "circle":
             return Circle(
-                start,  # type: ignore[arg-type]
+                start,
                 yaw,
                 radius=float(kv.get("radius", 0.5)),
                 speed=float(kv.get("speed", 0.25)),

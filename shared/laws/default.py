@@ -178,8 +178,7 @@ def _clip(x: float, lim: float = 1.0) -> float:
 
 def _finite3(v: npt.ArrayLike, name: str) -> tuple[float, float, float]:
     try:
-        # ArrayLike admits scalars and strings: anything but three numbers raises below.
-        values: Sequence[float] = v.tolist() if isinstance(v, np.ndarray) else v  # type: ignore[assignment]
+        values: Sequence[float] = v.tolist() if isinstance(v, np.ndarray) else v  # type: ignore[assignment]  # not 3 numbers: raises below
         x, y, z = values
         x, y, z = float(x), float(y), float(z)
     except (TypeError, ValueError):

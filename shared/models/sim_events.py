@@ -15,6 +15,8 @@ from shared.models.base import BodyId, Message, StampNs
 #: first PCMD of a run counts as a change). ``occluded`` / ``visible``: the
 #: NatNet server built the first frame with the body lost / seen again.
 SimEventKind = Literal["pcmd_move", "pcmd_hover", "occluded", "visible"]
+#: How a body is lost: flagged untracked in frames, or missing from them.
+OcclusionMode = Literal["untracked", "missing"]
 
 
 class SimEvent(Message):
@@ -39,7 +41,7 @@ class SimOcclude(Message):
     v: Literal[1] = 1
     body: BodyId = Field(description="the body id (or its rigid-body name)")
     duration_s: float = Field(gt=0, description="how long the cameras lose it, s")
-    mode: Literal["untracked", "missing"] = Field(
+    mode: OcclusionMode = Field(
         default="untracked",
         description="'untracked' keeps it in frames with the tracking-valid flag cleared (as "
         "Motive does); 'missing' leaves it out of frames",

@@ -57,7 +57,7 @@ class RecordedMessage:
     key: str
     log_time_ns: int
     publish_time_ns: int
-    message: BaseModel | Any
+    message: Any
     data: bytes
     schema_name: str = ""
 
