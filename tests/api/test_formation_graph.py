@@ -16,7 +16,7 @@ from services.api.errors import (
     ProblemsError,
     SlotTakenError,
 )
-from shared.models import FormationSpec
+from shared.models import FormationSpec, Side
 
 RULES = fg.Rules(
     drones=("d1", "d2", "d3", "d4", "d5"),
@@ -26,8 +26,8 @@ RULES = fg.Rules(
 )
 
 
-def spec(master: str, side: str = "left", distance: float = 1.0) -> FormationSpec:
-    return FormationSpec(master=master, shape="rectangle", distance_m=distance, side=side)  # type: ignore[arg-type]
+def spec(master: str, side: Side = "left", distance: float = 1.0) -> FormationSpec:
+    return FormationSpec(master=master, shape="rectangle", distance_m=distance, side=side)
 
 
 def test_cycle_through_starts_at_the_drone() -> None:

@@ -288,7 +288,7 @@ def test_batch_errors_name_the_item(api: Harness) -> None:
     assert loc == ("body", 0, "spec", "master")
     [(loc, _, _)] = problems(batch(api, [{"drone": "d1", "spec": {"shape": "square"}}]), 422)
     assert loc == ("body", 0, "spec", "master")
-    assert problems(batch(api, {"drone": "d1"}), 422)  # type: ignore[arg-type]
+    assert problems(batch(api, {"drone": "d1"}), 422)  # type: ignore[arg-type]  # not a list: the test
 
 
 def test_a_batch_clears_with_a_null_spec_and_replace_clears_the_rest(api: Harness) -> None:

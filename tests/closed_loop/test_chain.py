@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from shared.models import FormationSpec
+from shared.models import FormationSpec, Side
 from tests.support.shapes import shape_problems
 from tests.support.world import BodyAt, DroneAt, World, beside
 
@@ -60,7 +60,7 @@ REASSIGNED: dict[str, object] = {
     ("heading_deg", "side"), [(30.0, "left"), (-150.0, "right")], ids=["q1-left", "q3-right"]
 )
 def test_chain_converges_in_shape_and_a_master_can_be_reassigned(
-    tmp_path: Path, zenoh_router: str, heading_deg: float, side: str
+    tmp_path: Path, zenoh_router: str, heading_deg: float, side: Side
 ) -> None:
     pointer = BodyAt("pointer", (0.0, 0.0, 1.0), heading_deg, 1.0)
     drones = [
@@ -69,7 +69,7 @@ def test_chain_converges_in_shape_and_a_master_can_be_reassigned(
         )
         for ident, span, _, (n, along, yaw) in LINKS
     ]
-    specs = {ident: FormationSpec(side=side, **kw) for ident, _, kw, _ in LINKS}  # type: ignore[arg-type]
+    specs = {ident: FormationSpec.model_validate({"side": side, **kw}) for ident, _, kw, _ in LINKS}
     with World(tmp_path, zenoh_router, drones, [pointer]) as w:
         w.take_off()
         for ident, spec in specs.items():
@@ -78,11 +78,11 @@ def test_chain_converges_in_shape_and_a_master_can_be_reassigned(
         for ident, spec in specs.items():
             problems = shape_problems(w.segment(spec.master), w.segment(ident), spec)
             assert not problems, (ident, spec.shape, side, problems)
-            assert w.status(ident).state == "tracking"  # type: ignore[union-attr]
+            assert w.status(ident).state == "tracking"
 
         # d3 follows the pointer from now on, farther out.
         before = {d: w.body(d).position for d in ("d1", "d2")}
-        new = FormationSpec(side=side, **REASSIGNED)  # type: ignore[arg-type]
+        new = FormationSpec.model_validate({"side": side, **REASSIGNED})
         w.assign("d3", new)
         assert w.error("d3").distance_m > 0.8  # about a metre from its new place
         w.wait_converged(["d3"], timeout=30, hold_s=2.0)

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from shared.models import FormationSpec
-from shared.models.sim_events import SimEvent
+from shared.models.sim_events import SimEvent, SimEventKind
 from tests.support.world import BodyAt, DroneAt, World
 
 pytestmark = pytest.mark.integration
@@ -34,8 +34,8 @@ OCCLUSION_S = 1.5
 CHAIN = ["d1", "d2", "d3"]
 
 
-def first(w: World, body: str, kind: str, since_ns: int, what: str) -> SimEvent:
-    return w.wait(lambda: w.sim_events(body, kind, since_ns), 10, what)[0]  # type: ignore[arg-type]
+def first(w: World, body: str, kind: SimEventKind, since_ns: int, what: str) -> SimEvent:
+    return w.wait(lambda: w.sim_events(body, kind, since_ns), 10, what)[0]
 
 
 def speed_before(w: World, drone: str, stamp_ns: int) -> float:

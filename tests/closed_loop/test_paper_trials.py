@@ -56,7 +56,7 @@ def test_both_trials_converge_for_both_laws(tmp_path: Path, zenoh_router: str) -
                 # Its latch is tighter than Δ (docs/controller.md), so it may still be
                 # creeping in when the band is first held: wait for the hover, generously.
                 w.wait(
-                    lambda i=ident: any(
+                    lambda i=ident: any(  # type: ignore[misc]  # mypy: a lambda with a default
                         e.kind == "pcmd_hover" for e in w.sim_events(i, since_ns=w.assigned_at(i))
                     ),
                     20,

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from shared.models import FormationSpec
+from shared.models import FormationShapeName, FormationSpec, Side
 from tests.support.shapes import shape_problems
 from tests.support.world import BodyAt, DroneAt, World, beside
 
@@ -30,7 +30,9 @@ SHAPES = {"rectangle": (0.5, 0.5, 2.0), "square": (1.0, 1.0, 1.0), "trapezoid": 
 
 @pytest.mark.parametrize("side", ["left", "right"])
 @pytest.mark.parametrize("shape", list(SHAPES))
-def test_every_quadrant(tmp_path: Path, zenoh_router: str, shape: str, side: str) -> None:
+def test_every_quadrant(
+    tmp_path: Path, zenoh_router: str, shape: FormationShapeName, side: Side
+) -> None:
     lp, lq, big_l = SHAPES[shape]
     masters = [
         BodyAt("pointer" if i == 0 else f"m{i + 1}", (x, y, 1.0), heading, lp)
@@ -43,11 +45,11 @@ def test_every_quadrant(tmp_path: Path, zenoh_router: str, shape: str, side: str
     specs = {
         d.id: FormationSpec(
             master=m.id,
-            shape=shape,  # type: ignore[arg-type]
+            shape=shape,
             distance_m=big_l,
             master_span_m=lp,
             slave_span_m=lq,
-            side=side,  # type: ignore[arg-type]
+            side=side,
         )
         for d, m in zip(drones, masters, strict=True)
     }

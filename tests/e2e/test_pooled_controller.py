@@ -18,13 +18,16 @@ import pytest
 from services.client.swarm import Swarm
 from shared.bus import Bus, ZenohOptions
 from shared.fleet import Fleet
-from shared.models import FormationSpec
+from shared.models import FormationSpec, Side
 from shared.models.sim_events import SimEvent
 from tests.e2e.test_up_sim import ps
 from tests.support.fleets import isolated_fleet
 from tests.support.procs import ROOT, env_for_child, wait_for, wingman_command
 
 pytestmark = pytest.mark.integration
+
+#: The side each slave of the pointer flies on.
+SIDES: dict[str, Side] = {"d1": "left", "d2": "right"}
 
 
 class Events:
@@ -97,7 +100,7 @@ def test_a_killed_pooled_controller_takes_only_its_drones_down_and_comes_back(
                         master="pointer", shape="rectangle", distance_m=distance,
                         master_span_m=1.0, slave_span_m=1.0, side=side,
                     )
-                    for d, side in (("d1", "left"), ("d2", "right"))
+                    for d, side in SIDES.items()
                 }
             )  # fmt: skip
             return since
@@ -109,7 +112,7 @@ def test_a_killed_pooled_controller_takes_only_its_drones_down_and_comes_back(
         since = fly(4.0)
         for d in ("d1", "d2"):
             wait_for(
-                lambda d=d: events.first(d, "pcmd_move", since),
+                lambda d=d: events.first(d, "pcmd_move", since),  # type: ignore[misc]  # mypy: a lambda with a default
                 20,
                 interval=0.01,
                 what=f"{d} moving",
@@ -117,7 +120,7 @@ def test_a_killed_pooled_controller_takes_only_its_drones_down_and_comes_back(
         killed_ns = time.time_ns()
         os.kill(before["pid"], signal.SIGKILL)
         hovers = {
-            d: wait_for(lambda d=d: events.first(d, "pcmd_hover", killed_ns), 10, what=f"{d} hover")
+            d: wait_for(lambda d=d: events.first(d, "pcmd_hover", killed_ns), 10, what=f"{d} hover")  # type: ignore[misc]  # mypy: a lambda with a default
             for d in ("d1", "d2")
         }
         hover_ms = {d: (e.stamp_ns - killed_ns) / 1e6 for d, e in hovers.items()}
@@ -135,7 +138,7 @@ def test_a_killed_pooled_controller_takes_only_its_drones_down_and_comes_back(
         assert after["started_at"] - killed_ns / 1e9 <= 3.0
         for d in ("d1", "d2"):
             wait_for(
-                lambda d=d: events.first(d, "pcmd_move", hovers[d].stamp_ns),
+                lambda d=d: events.first(d, "pcmd_move", hovers[d].stamp_ns),  # type: ignore[misc]  # mypy: a lambda with a default
                 30,
                 what=f"{d} flying its formation again",
             )

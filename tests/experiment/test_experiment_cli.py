@@ -30,7 +30,7 @@ def test_paper_fig4_short_converges_and_writes_the_reports(tmp_path: Path) -> No
             timeout=240,
         )
     except subprocess.TimeoutExpired as err:
-        raise AssertionError(f"the experiment did not end: {err.stdout}") from None
+        raise AssertionError(f"the experiment did not end: {err.stdout}") from None  # type: ignore[str-bytes-safe]  # text=True: a str
     logs = "\n".join(
         f"--- {p}\n{p.read_text(errors='replace')[-2000:]}"
         for p in sorted(out.glob("*/logs/*.log"))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 from services.experiment.results import outcome, summarize, text_table, write
 from services.experiment.runner import RunRecord, SlaveResult
@@ -35,7 +36,7 @@ def _metrics(settled: float | None) -> Metrics:
 
 def _run(tmp: Path, law: str, settled: float | None, *, failed: bool = False) -> RunRecord:
     run_dir = tmp / law
-    common = {
+    common: dict[str, Any] = {
         "scenario": "paper-fig4",
         "law": law,
         "mocap_hz": 60.0,

@@ -29,6 +29,8 @@ from services.report.metrics import Metrics
 from services.report.summary import SlaveReport
 from shared.fleet import ControlConfig, Fleet, SimDynamicsConfig
 from shared.geometry import FormationShape, formation_error, segment_from_pose
+from shared.models import Law
+from shared.models.pointer import PointerSet
 
 ENDPOINTS = Endpoints(
     router_port=17447,
@@ -40,16 +42,16 @@ ENDPOINTS = Endpoints(
 )
 
 
-def fleet_of(s: Scenario, law: str = "default", tmp: Path = Path("/tmp/x")) -> Fleet:
-    return Fleet.model_validate(fleet_data(s, law, ENDPOINTS, tmp))  # type: ignore[arg-type]
+def fleet_of(s: Scenario, law: Law = "default", tmp: Path = Path("/tmp/x")) -> Fleet:
+    return Fleet.model_validate(fleet_data(s, law, ENDPOINTS, tmp))
 
 
 def shape(s: Scenario, drone: str) -> FormationShape:
     spec = s.specs("default")[drone]
     return FormationShape(
-        distance_m=spec.distance_m,  # type: ignore[arg-type]
+        distance_m=spec.distance_m,
         master_span_m=spec.master_span_m,
-        slave_span_m=spec.slave_span_m,  # type: ignore[arg-type]
+        slave_span_m=spec.slave_span_m,
         side=spec.side,
     )
 
@@ -254,11 +256,11 @@ def test_endpoints_are_fresh_each_time() -> None:
 def test_the_player_puts_poses_at_its_rate_and_ends_on_the_scripts_last() -> None:
     s = scenario("paper-fig4")
     fleet = fleet_of(s)
-    put: list[object] = []
+    put: list[PointerSet] = []
     script = RelativeScript(s.lead_script or "", fleet, start_pose(fleet))
     player = PointerPlayer(script, put.append, rate_hz=100.0, duration_s=0.3).start()
     assert player.wait(5.0)
     assert 20 <= len(put) <= 40 and player.sent == len(put)
     last = put[-1]
-    assert last.position == pytest.approx(script.pose(0.3).position)  # type: ignore[attr-defined]
+    assert last.position == pytest.approx(script.pose(0.3).position)
     assert player.stop() == script.pose(0.3)

@@ -9,12 +9,12 @@ import pytest
 
 from services.gateway.commands import CommandSlot, clamp_unit, pcmd_for, pcmd_from_u
 from shared.ardrone import Pcmd, PcmdFlag
-from shared.models import FlightCommand
+from shared.models import FlightCommand, FlightMode
 
 MS = 1_000_000
 
 
-def command(mode: str = "move", u=(0.0, 0.0, 0.0, 0.0), stamp_ns: int = 0, seq: int = 1):
+def command(mode: FlightMode = "move", u=(0.0, 0.0, 0.0, 0.0), stamp_ns: int = 0, seq: int = 1):
     return FlightCommand(drone="d1", seq=seq, stamp_ns=stamp_ns, mode=mode, u=u, source="test")
 
 

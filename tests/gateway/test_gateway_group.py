@@ -41,26 +41,25 @@ def test_two_drones_in_one_process_fly_independently(
     argv = wingman_command("gateway", "--config", str(fleet_file), "--drone", "d1,d2")
     with running(argv, log=tmp_path / "gateway.log") as proc:
         for fake, battery in ((one, 61), (two, 72)):
-            wait_for(lambda f=fake: f.starts, timeout=20, what="a start packet")
+            wait_for(lambda f=fake: f.starts, timeout=20, what="a start packet")  # type: ignore[misc]  # mypy: a lambda with a default
             fake.demo = NavdataDemo(
                 ctrl_state=make_ctrl_state(CtrlState.HOVERING), vbat_flying_percentage=battery
             )
             fake.state, fake.streaming = FLYING, True
         for drone, battery in (("d1", 61), ("d2", 72)):
             wait_for(
-                lambda d=drone, b=battery: [
+                lambda d=drone, b=battery: [  # type: ignore[misc]  # mypy: a lambda with a default
                     t for t in seen[d] if t.link == "ok" and t.battery_pct == b
                 ],
                 timeout=20,
                 what=f"{drone}'s own telemetry",
             )
-        tokens = wait_for(
-            lambda: (
-                len(bus.alive_now(bus.keys.alive("gateway", "*"))) == 2
-                and bus.alive_now(bus.keys.alive("gateway", "*"))
-            ),
-            what="two liveliness tokens",
-        )
+
+        def two_tokens() -> list[str]:
+            tokens = bus.alive_now(bus.keys.alive("gateway", "*"))
+            return tokens if len(tokens) == 2 else []
+
+        tokens = wait_for(two_tokens, what="two liveliness tokens")
         assert [t.rsplit("/", 1)[-1] for t in tokens] == ["d1", "d2"]
         # A move command to d2 reaches d2 only; d1 keeps hovering.
         pub = bus.publisher(bus.keys.command("d2"))

@@ -18,7 +18,7 @@ import pytest
 
 from shared.ardrone import CtrlState
 from shared.bus import Bus
-from shared.models import BodyTruth, FlightCommand, SimTruth, Telemetry
+from shared.models import BodyTruth, FlightCommand, FlightMode, SimTruth, Telemetry
 from tests.support.ardrone import write_fleet
 from tests.support.procs import running, wait_for, wingman_command
 
@@ -34,7 +34,7 @@ class Fleetside:
         self.truth: SimTruth | None = None
         self._pubs = {d: bus.publisher(bus.keys.command(d)) for d in drones}
         self._seq = 0
-        self._held: dict[str, tuple[str, tuple[float, float, float, float]]] = {}
+        self._held: dict[str, tuple[FlightMode, tuple[float, float, float, float]]] = {}
         self._lock = threading.Lock()
         for d in drones:
             bus.subscribe(bus.keys.telemetry(d), Telemetry, self.telemetry[d].append)
@@ -54,7 +54,7 @@ class Fleetside:
         items = self.telemetry[drone]
         return items[-1] if items else None
 
-    def send(self, drone: str, mode: str, u=(0.0, 0.0, 0.0, 0.0)) -> None:
+    def send(self, drone: str, mode: FlightMode, u=(0.0, 0.0, 0.0, 0.0)) -> None:
         with self._lock:
             self._seq += 1
             seq = self._seq
@@ -63,7 +63,7 @@ class Fleetside:
         )
 
     @contextlib.contextmanager
-    def holding(self, drone: str, mode: str, u=(0.0, 0.0, 0.0, 0.0)) -> Iterator[None]:
+    def holding(self, drone: str, mode: FlightMode, u=(0.0, 0.0, 0.0, 0.0)) -> Iterator[None]:
         """Repeat a command at 30 Hz, as a controller would, for the block."""
         self._held[drone] = (mode, u)
         try:
@@ -254,7 +254,7 @@ def test_three_drones_three_gateways(tmp_path: Path, zenoh_router: str, bus: Bus
         side = Fleetside(bus, drones)
         stack.callback(side.close)
         for d in drones:
-            wait_for(lambda d=d: side.last(d) and side.last(d).link == "ok", timeout=30, what=d)
+            wait_for(lambda d=d: side.last(d) and side.last(d).link == "ok", timeout=30, what=d)  # type: ignore[misc]  # mypy: a lambda with a default
         for d in drones:
             side.send(d, "takeoff")
         for d in drones:
@@ -284,4 +284,4 @@ def test_three_drones_three_gateways(tmp_path: Path, zenoh_router: str, bus: Bus
         for d in drones:
             side.send(d, "land")
         for d in drones:
-            wait_for(lambda d=d: not side.last(d).flying, timeout=15, what=f"{d} landed")
+            wait_for(lambda d=d: not side.last(d).flying, timeout=15, what=f"{d} landed")  # type: ignore[misc]  # mypy: a lambda with a default

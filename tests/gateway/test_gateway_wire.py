@@ -29,7 +29,7 @@ from shared.ardrone import (
 )
 from shared.bus import Bus
 from shared.host import loopback_block
-from shared.models import FlightCommand, Telemetry
+from shared.models import FlightCommand, FlightMode, Telemetry
 from tests.support.ardrone import FakeDrone, write_fleet
 from tests.support.procs import running, wait_for, wingman_command
 
@@ -72,7 +72,7 @@ def commander(bus: Bus):
     pub = bus.publisher(bus.keys.command("d1"))
     seq = [0]
 
-    def send(mode: str, u=(0.0, 0.0, 0.0, 0.0), age_s: float = 0.0) -> float:
+    def send(mode: FlightMode, u=(0.0, 0.0, 0.0, 0.0), age_s: float = 0.0) -> float:
         """Put a command; returns the monotonic time just before the put (the gateway's
         answer can reach the fake drone before a stamp taken after it)."""
         seq[0] += 1

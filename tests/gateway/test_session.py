@@ -15,7 +15,7 @@ from shared.ardrone import (
     decode_datagram,
     encode_navdata,
 )
-from shared.models import FlightCommand
+from shared.models import FlightCommand, FlightMode
 
 MS = 1_000_000
 WALL0 = 1_700_000_000_000 * MS
@@ -39,7 +39,7 @@ class Clock:
         return self.mono, self.wall
 
 
-def cmd(clock: Clock, mode: str = "move", u=(0.0, 0.0, 0.0, 0.0), age_ms: float = 0, seq=1):
+def cmd(clock: Clock, mode: FlightMode = "move", u=(0.0, 0.0, 0.0, 0.0), age_ms: float = 0, seq=1):
     return FlightCommand(
         drone="d1",
         seq=seq,

@@ -188,7 +188,7 @@ def test_not_flying_holds_without_commands(
             what="holding statuses",
         )
         assert world.commands("d1") == []
-        assert world.last_status("d1").state == "holding"  # type: ignore[union-attr]
+        assert world.last_status("d1").state == "holding"
         world.flying["d1"] = True
         wait_for(lambda: any(c.mode == "move" for c in world.commands("d1")), what="a move")
 
@@ -324,4 +324,4 @@ def test_malformed_input_is_dropped(
             bus.put(bus.keys.telemetry("d1"), payload)
         since = time.monotonic_ns()
         wait_for(lambda: len(world.commands("d1", since)) >= 10, what="still commanding")
-        assert world.last_status("d1").revision == 1  # type: ignore[union-attr]
+        assert world.last_status("d1").revision == 1

@@ -7,6 +7,7 @@ import json
 import textwrap
 from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import pytest
 import yaml
@@ -14,6 +15,9 @@ import yaml
 from services.launcher import cmd_compose, cmd_health
 from services.launcher.docker import CONTAINER_FLEET, IMAGE, duration
 from tests.support.procs import free_port
+
+if TYPE_CHECKING:
+    import zenoh
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -163,7 +167,7 @@ def test_durations_in_docker_form() -> None:
 
 
 @pytest.fixture
-def zenoh_router() -> Iterator[tuple[str, object]]:
+def zenoh_router() -> Iterator[tuple[str, zenoh.Session]]:
     import zenoh
 
     endpoint = f"tcp/127.0.0.1:{free_port()}"
@@ -178,19 +182,19 @@ def zenoh_router() -> Iterator[tuple[str, object]]:
         session.close()
 
 
-def test_health_command_liveliness(zenoh_router: tuple[str, object]) -> None:
+def test_health_command_liveliness(zenoh_router: tuple[str, zenoh.Session]) -> None:
     endpoint, session = zenoh_router
     args = argparse.Namespace(
         liveliness=["wingman/alive/gateway/d1"], http=None, connect=[endpoint], timeout=1.0
     )
     assert cmd_health.run(args) == 1
-    token = session.liveliness().declare_token("wingman/alive/gateway/d1")  # type: ignore[attr-defined]
+    token = session.liveliness().declare_token("wingman/alive/gateway/d1")
     try:
         assert cmd_health.run(args) == 0
         # a process holding two drones is healthy only once both tokens are
         args.liveliness = ["wingman/alive/gateway/d1", "wingman/alive/gateway/d2"]
         assert cmd_health.run(args) == 1
-        second = session.liveliness().declare_token("wingman/alive/gateway/d2")  # type: ignore[attr-defined]
+        second = session.liveliness().declare_token("wingman/alive/gateway/d2")
         try:
             assert cmd_health.run(args) == 0
         finally:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import signal
 import textwrap
 import threading
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -63,7 +64,9 @@ def test_waits_time_out_stop_early_and_stopping_sends_sigterm(work: Path) -> Non
         stop = threading.Event()
         stop.set()
         assert graph.wait_until(lambda: False, 30, "nothing", stop=stop) is False
-        flaky = iter([ValueError("not yet"), ValueError("not yet"), True])
+        flaky: Iterator[Exception | bool] = iter(
+            [ValueError("not yet"), ValueError("not yet"), True]
+        )
 
         def condition() -> bool:
             value = next(flaky)

@@ -9,7 +9,7 @@ import logging
 import re
 import textwrap
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Awaitable, Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -43,13 +43,13 @@ def supervisor(
     drones: tuple[str, ...] = (),
     grace: float = 2.0,
     connect: list[str] | None = None,
-    before_stop: Callable[[], object] | None = None,
+    before_stop: Callable[[], Awaitable[None]] | None = None,
 ) -> Supervisor:
     plan = make_plan(compose(work, text), drones=drones)
     logs = LogRouter(plan.services, console=io.StringIO(), colour=False, state_logs=work)
     options = SupervisorOptions(grace=grace, zenoh_connect=connect or ["tcp/127.0.0.1:1"])
     if before_stop is not None:
-        options.before_stop = before_stop  # type: ignore[assignment]
+        options.before_stop = before_stop
     return Supervisor(plan, logs=logs, options=options)
 
 

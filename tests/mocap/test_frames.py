@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import get_args
 
 import numpy as np
 import pytest
@@ -19,7 +20,9 @@ from services.mocap.frames import (
 from services.mocap.gate import Gate, Verdict
 from services.mocap.ingest import Ingestor
 from services.sim.natnet import world_to_vendor
+from shared.fleet import UpAxis
 from shared.geometry import (
+    SegmentAxis,
     segment_from_pose,
     segment_from_pose_floats,
     yaw_from_quaternion,
@@ -49,14 +52,14 @@ def test_a_yaw_is_a_turn_about_motive_y() -> None:
 
 
 @pytest.mark.parametrize("up", ["y", "z"])
-def test_round_trip_of_random_poses(up: str) -> None:
+def test_round_trip_of_random_poses(up: UpAxis) -> None:
     rng = np.random.default_rng(1)
     for _ in range(50):
         p = rng.normal(size=3)
         q = rng.normal(size=4)
         q /= np.linalg.norm(q)
-        vp, vq = world_to_vendor(p, q, up)  # type: ignore[arg-type]
-        wp, wq = vendor_to_world(vp, vq, up)  # type: ignore[arg-type]
+        vp, vq = world_to_vendor(p, q, up)
+        wp, wq = vendor_to_world(vp, vq, up)
         np.testing.assert_allclose(wp, p, atol=1e-12)
         np.testing.assert_allclose(wq, q, atol=1e-12)
 
@@ -141,6 +144,7 @@ def test_ingestor_maps_names_converts_and_publishes_valid_models() -> None:
     assert ing.unknown == {"stranger"}
 
 
+AXES: tuple[SegmentAxis, ...] = get_args(SegmentAxis)
 finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False)
 tiny = st.floats(min_value=-1e-300, max_value=1e-300, allow_nan=False)
 
@@ -162,11 +166,12 @@ def test_hand_written_json_is_the_models_json(
     norm = math.sqrt(sum(v * v for v in quaternion))
     q = tuple(v / norm for v in quaternion)
     spec = BodySpec("d-1.x_2", "whatever", 0.45, axis)
-    verdict = Verdict("d-1.x_2", position, q, tracked, quality, 0)  # type: ignore[arg-type]
+    verdict = Verdict("d-1.x_2", position, q, tracked, quality, 0)
     text = encode_body_pose(spec, verdict, seq, stamp)
     decoded = BodyPose.model_validate_json(text)
     yaw = yaw_from_quaternion_floats(*q)
-    seg = segment_from_pose_floats(*position, yaw, 0.45, axis)
+    x, y, z = position
+    seg = segment_from_pose_floats(x, y, z, yaw, 0.45, axis)
     expected = BodyPose(
         body="d-1.x_2",
         frame_seq=seq,
@@ -174,7 +179,7 @@ def test_hand_written_json_is_the_models_json(
         position=position,
         quaternion=q,
         yaw=yaw,
-        segment=(tuple(seg[0]), tuple(seg[1])),
+        segment=seg,
         tracked=tracked,
         quality=quality,
     )
@@ -257,7 +262,7 @@ def test_a_frames_poses_are_each_the_models_json(frame, seq, stamp) -> None:
     for i, ((position, quaternion), (tracked, quality)) in enumerate(frame):
         norm = math.sqrt(sum(v * v for v in quaternion))
         q = tuple(v / norm for v in quaternion)
-        spec = BodySpec(f"b{i}", f"rb{i}", 0.3 + i, ["+x", "-x", "+y", "-y"][i % 4])
+        spec = BodySpec(f"b{i}", f"rb{i}", 0.3 + i, AXES[i % 4])
         judged.append((spec, Verdict(spec.id, position, q, tracked, quality, 0)))
     out = encode_body_poses(judged, seq, stamp)
     assert out == [encode_body_pose(spec, v, seq, stamp) for spec, v in judged]

@@ -15,7 +15,7 @@ PERIOD = 8 * MS  # ~120 Hz
 
 
 def gate(**kw: object) -> Gate:
-    return Gate(GateConfig(**kw))  # type: ignore[arg-type]
+    return Gate(GateConfig(**kw))  # type: ignore[arg-type]  # GateConfig's own fields
 
 
 def test_first_reading_is_trusted_and_quaternion_normalised() -> None:
@@ -65,7 +65,7 @@ def test_a_jump_is_gated_and_carries_the_last_trusted_pose() -> None:
 def test_a_one_frame_glitch_is_gated_and_the_body_trusted_when_back() -> None:
     g = gate()
     g.observe("d1", (0.0, 0.0, 0.0), Q, 0)
-    assert not g.observe("d1", (3.0, 0.0, 0.0), Q, PERIOD).tracked  # type: ignore[union-attr]
+    assert not g.observe("d1", (3.0, 0.0, 0.0), Q, PERIOD).tracked
     v = g.observe("d1", (0.01, 0.0, 0.0), Q, 2 * PERIOD)
     assert v is not None and v.tracked and v.quality == "ok"
 
@@ -74,8 +74,8 @@ def test_a_body_that_really_moved_is_trusted_after_settle_frames() -> None:
     g = gate(settle_frames=3)
     g.observe("d1", (0.0, 0.0, 0.0), Q, 0)
     verdicts = [g.observe("d1", (3.0, 0.0, 0.0), Q, k * PERIOD) for k in (1, 2, 3)]
-    assert [v.quality for v in verdicts] == ["jump", "jump", "ok"]  # type: ignore[union-attr]
-    np.testing.assert_allclose(verdicts[-1].position, (3.0, 0.0, 0.0))  # type: ignore[union-attr]
+    assert [v.quality for v in verdicts] == ["jump", "jump", "ok"]
+    np.testing.assert_allclose(verdicts[-1].position, (3.0, 0.0, 0.0))
 
 
 def test_inconsistent_outliers_never_settle() -> None:
@@ -90,7 +90,7 @@ def test_reach_grows_with_time_since_the_last_trusted_reading() -> None:
     g = gate(max_speed_mps=5.0, jump_margin_m=0.05)
     g.observe("d1", (0.0, 0.0, 0.0), Q, 0)
     # Gone for 0.5 s (missing from frames), back 2 m away: 5 * 0.5 + 0.05 >= 2.
-    assert g.observe("d1", None, None, 100 * MS).quality == "stale"  # type: ignore[union-attr]
+    assert g.observe("d1", None, None, 100 * MS).quality == "stale"
     v = g.observe("d1", (2.0, 0.0, 0.0), Q, 500 * MS)
     assert v is not None and v.tracked
 

@@ -89,15 +89,14 @@ def test_each_world_axis_comes_back_as_itself(arena) -> None:
         start, _, _, _ = START["d1"]
         a.wait_tracked("d1")
         for axis in range(3):
-            target = list(start)
-            target[axis] += 0.04  # within the gate's reach: one smooth step
+            target = np.add(start, 0.04 * np.eye(3)[axis])  # within the gate's reach: one step
             a.bus.put(
                 a.bus.keys.sim_pointer_set(),
-                PointerSet(body="d1", position=tuple(target), yaw=math.radians(30)),
+                PointerSet(body="d1", position=tuple(target.tolist()), yaw=math.radians(30)),
             )
             pose = a.wait_tracked("d1", lambda p, t=target: np.allclose(p.position, t, atol=MM))
             np.testing.assert_allclose(pose.position, target, atol=MM)
-            start = tuple(target)
+            start = tuple(target.tolist())
         # Yaw turns about world z: +90 deg published as +90 deg.
         a.bus.put(
             a.bus.keys.sim_pointer_set(),

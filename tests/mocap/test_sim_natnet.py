@@ -83,7 +83,7 @@ def test_frame_sections_are_sized_in_4_1_only() -> None:
 
 def test_server_answers_commands_and_pings() -> None:
     server = NatNetServer(["d1"], lambda: {}, NatNetOptions(command_port=0))
-    assert server.answer(struct.pack("<HH", 0, 0), ("127.0.0.5", 4000))[:2] == b"\x01\x00"  # type: ignore[index]
+    assert server.answer(struct.pack("<HH", 0, 0), ("127.0.0.5", 4000))[:2] == b"\x01\x00"
     assert server.clients == ["127.0.0.5"]
     assert server.answer(struct.pack("<HH", 9, 0), ("127.0.0.5", 4000)) is None
     assert server.clients == []
@@ -93,7 +93,7 @@ def test_server_answers_commands_and_pings() -> None:
     assert (
         struct.unpack_from("<H", server.answer(struct.pack("<HH", 77, 0), ("x", 1)))[0]
         == NAT_UNRECOGNIZED_REQUEST
-    )  # type: ignore[arg-type]
+    )
 
 
 def test_natnet_ping_sees_a_live_server_only() -> None:

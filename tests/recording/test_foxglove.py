@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import jsonschema_rs
 from mcap.reader import make_reader
+from mcap.records import Message, Schema
 
 from shared.keys import Keys
 from shared.models import BodyPose, FlightCommand
@@ -56,7 +58,7 @@ def write(path: Path, poses: list[BodyPose], keys: Keys | None = None, **kwargs)
     return rec
 
 
-def derived_records(path: Path) -> list[tuple[str, dict, object, object]]:
+def derived_records(path: Path) -> list[tuple[str, dict[str, Any], Schema, Message]]:
     """(topic, message, schema, mcap message) of every derived message, in log-time order."""
     out = []
     with open(path, "rb") as f:

@@ -95,7 +95,7 @@ def test_record_then_read_back(bus: Bus, zenoh_router: str, tmp_path: Path, samp
             model = model_for_schema_name(schema.name)
             decoded = model.model_validate_json(message.data)
             got.setdefault(channel.topic, []).append(decoded)
-            stamp = getattr(decoded, "stamp_ns", None) or decoded.assigned_at_ns
+            stamp = getattr(decoded, "stamp_ns", None) or decoded.assigned_at_ns  # type: ignore[attr-defined]  # a FormationAssignment
             assert message.publish_time == stamp
             assert abs(message.log_time - time.time_ns()) < 60e9
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}

@@ -231,4 +231,4 @@ def test_the_bad_speeds_and_key_expressions_are_refused(zenoh_router: str, recor
     assert run_replay(zenoh_router, str(recording), "--speed", "0").returncode == 2
     assert run_replay(zenoh_router, str(recording), "--keys", "a//b").returncode == 2
     with pytest.raises(ValueError, match="speed"):
-        replay(None, recording, speed=-1)  # type: ignore[arg-type]
+        replay(None, recording, speed=-1)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
+from pydantic import BaseModel
 
 from shared.keys import Keys
 from shared.models import (
@@ -69,7 +70,7 @@ MODELS = [BodyPose, MocapFrame, FlightCommand, Telemetry, FormationStatus, Forma
 
 
 @pytest.mark.parametrize("model", [*MODELS, SimTruth, PointerSet])
-def test_schemas_are_the_models_json_schemas(model: type) -> None:
+def test_schemas_are_the_models_json_schemas(model: type[BaseModel]) -> None:
     schema = schema_for_model(model)
     assert schema.encoding == SCHEMA_ENCODING == "jsonschema"
     assert json.loads(schema.data) == model.model_json_schema()

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pydantic import BaseModel
 
 from shared.geometry import FormationShape, formation_error, goal_segment
 from shared.keys import Keys
@@ -41,6 +42,7 @@ from shared.models import (
     BodyTruth,
     FormationAssignment,
     FormationSpec,
+    FormationState,
     FormationStatus,
     SimTruth,
 )
@@ -110,10 +112,10 @@ def pose(body: str, step: int, segment: np.ndarray, *, tracked: bool = True) -> 
         body=body,
         frame_seq=step - FIRST_STEP,
         stamp_ns=T0 + step * DT_NS,
-        position=tuple(float(v) for v in centre),
+        position=tuple(centre.tolist()),
         quaternion=(0.0, 0.0, 0.0, 1.0),
         yaw=math.atan2(float(direction[1]), float(direction[0])),
-        segment=tuple(tuple(float(v) for v in point) for point in segment),
+        segment=(tuple(segment[0].tolist()), tuple(segment[1].tolist())),
         tracked=tracked,
         quality="ok" if tracked else "stale",
     )
@@ -126,7 +128,7 @@ def status(
     slave: np.ndarray,
     spec: FormationSpec,
     revision: int,
-    state: str | None = None,
+    state: FormationState | None = None,
 ) -> FormationStatus:
     err = formation_error(master, slave, shape(spec))
     in_band = (
@@ -137,7 +139,7 @@ def status(
         stamp_ns=T0 + step * DT_NS,
         revision=revision,
         state=state or ("holding" if in_band else "tracking"),
-        translation=tuple(float(v) for v in err.translation),
+        translation=tuple(err.translation.tolist()),
         distance_m=err.distance_m,
         theta=err.theta,
         converged=in_band,
@@ -151,7 +153,7 @@ class RecordedRun:
     expected: dict[str, dict[str, float | int | str | None]] = field(default_factory=dict)
 
 
-EXPECTED = {
+EXPECTED: dict[str, dict[str, float | int | str | None]] = {
     "d1": {
         "master": "pointer",
         "shape": "rectangle",
@@ -204,7 +206,7 @@ def write_run(path: Path) -> RecordedRun:
     keys = Keys()
     with FlightRecorder(path, keys=keys, fsync=False) as rec:
 
-        def put(key: str, message: object, step: int) -> None:
+        def put(key: str, message: BaseModel, step: int) -> None:
             assert rec.write(key, message.model_dump_json().encode(), T0 + step * DT_NS)
 
         def assign(drone: str, revision: int, spec: FormationSpec, step: int) -> None:
@@ -243,7 +245,7 @@ def write_run(path: Path) -> RecordedRun:
                     step,
                 )
             else:
-                state = "landing" if step >= LAND_FROM else None
+                state: FormationState | None = "landing" if step >= LAND_FROM else None
                 put(
                     keys.formation_status("d1"),
                     status("d1", step, POINTER, d1, SPEC_D1, 2, state),

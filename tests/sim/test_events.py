@@ -11,7 +11,7 @@ import pytest
 
 from services.sim.arena import Arena
 from services.sim.natnet import NatNetOptions, NatNetServer, Occlusion
-from shared.ardrone import AtSequencer, Pcmd, Ref
+from shared.ardrone import AtCommand, AtSequencer, Pcmd, Ref
 from shared.bus import Bus
 from shared.models.pose import BodyPose
 from shared.models.sim_events import SimEvent, SimOcclude
@@ -32,8 +32,8 @@ def test_firmware_reports_each_change_of_the_pcmd_flag(tmp_path: Path) -> None:
     seq = AtSequencer()
     move = Pcmd(progressive=True, roll=0.0, pitch=-0.2, gaz=0.0, yaw=0.0)
 
-    def send(t: float, *commands: object) -> None:
-        for datagram in seq.pack(list(commands)):  # type: ignore[arg-type]
+    def send(t: float, *commands: AtCommand) -> None:
+        for datagram in seq.pack(list(commands)):
             drone.handle_at(datagram, t)
 
     send(0.5, Ref(takeoff=True), Pcmd.hover())

@@ -76,7 +76,8 @@ def test_mocap_sees_the_simulated_drone_fly_and_the_pointer_move(
         assert landed.yaw == pytest.approx(math.radians(45), abs=1e-3)
         # The scripted pointer moves back and forth along world x from its start.
         moving = wait_for(
-            lambda: (p := latest("pointer")) and p.position[0] > -0.6 and p, what="pointer moving"
+            lambda: p if (p := latest("pointer")) and p.position[0] > -0.6 else None,
+            what="pointer moving",
         )
         assert -1.0 <= moving.position[0] <= 0.0 and moving.position[1:] == pytest.approx((0, 1))
         # Fly: the take-off is seen by mocap.
@@ -86,13 +87,15 @@ def test_mocap_sees_the_simulated_drone_fly_and_the_pointer_move(
             FlightCommand(drone="d1", seq=1, stamp_ns=time.time_ns(), mode="takeoff", source="t")
         )
         flying = wait_for(
-            lambda: (p := latest("d1")) and p.position[2] > 0.9 and p, timeout=15, what="airborne"
+            lambda: p if (p := latest("d1")) and p.position[2] > 0.9 else None,
+            timeout=15,
+            what="airborne",
         )
         assert flying.position[2] < 1.15
         # A live PointerSet parks the pointer.
         bus.put(bus.keys.sim_pointer_set(), PointerSet(position=(2.0, -1.0, 1.5), yaw=0.5))
         parked = wait_for(
-            lambda: (p := latest("pointer")) and abs(p.position[0] - 2.0) < 1e-3 and p,
+            lambda: p if (p := latest("pointer")) and abs(p.position[0] - 2.0) < 1e-3 else None,
             what="the pointer parked",
         )
         assert parked.position == pytest.approx((2.0, -1.0, 1.5), abs=1e-3)

@@ -15,8 +15,10 @@ import threading
 import time
 from dataclasses import dataclass, field
 
-from shared.bus import Bus
-from shared.geometry import segment_from_pose
+from pydantic import BaseModel
+
+from shared.bus import Bus, Publisher
+from shared.geometry import SegmentAxis, segment_from_pose
 from shared.models import (
     BodyPose,
     FlightCommand,
@@ -35,7 +37,7 @@ class Body:
     position: tuple[float, float, float]
     yaw: float
     span_m: float = 0.5
-    axis: str = "+x"
+    axis: SegmentAxis = "+x"
     tracked: bool = True
     visible: bool = True
     """False: the body is left out of the frames altogether."""
@@ -135,8 +137,8 @@ class FakeWorld:
         if b.segment is not None:
             seg = b.segment
         else:
-            s = segment_from_pose(b.position, b.yaw, b.span_m, b.axis)  # type: ignore[arg-type]
-            seg = (tuple(s[0]), tuple(s[1]))  # type: ignore[assignment]
+            s = segment_from_pose(b.position, b.yaw, b.span_m, b.axis)
+            seg = (tuple(s[0]), tuple(s[1]))
         return BodyPose(
             body=name,
             frame_seq=seq,
@@ -144,7 +146,7 @@ class FakeWorld:
             position=b.position,
             quaternion=(0.0, 0.0, math.sin(b.yaw / 2), math.cos(b.yaw / 2)),
             yaw=b.yaw,
-            segment=seg,  # type: ignore[arg-type]
+            segment=seg,
             tracked=b.tracked,
             quality="ok" if b.tracked else "stale",
         )
@@ -167,7 +169,7 @@ class FakeWorld:
 
     def _run_mocap(self) -> None:
         period = 1.0 / self.rate_hz
-        pubs: dict[str, object] = {}
+        pubs: dict[str, Publisher[BaseModel]] = {}
         frames = self.bus.publisher(self.bus.keys.mocap_frame())
         next_t = time.monotonic()
         while not self._stop.is_set():
@@ -184,7 +186,7 @@ class FakeWorld:
                 for pose in poses:
                     if pose.body not in pubs:
                         pubs[pose.body] = self.bus.publisher(self.bus.keys.body_pose(pose.body))
-                    pubs[pose.body].put(pose)  # type: ignore[attr-defined]
+                    pubs[pose.body].put(pose)
             delay = next_t - time.monotonic()
             if delay > 0:
                 self._stop.wait(delay)

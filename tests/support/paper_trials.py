@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 
-from shared.models import FormationSpec
+from shared.models import FormationSpec, Law, Side
 from tests.support.world import BodyAt, DroneAt, beside
 
 L, SPAN, DZ = 2.0, 0.5, 0.1
@@ -25,7 +25,7 @@ MASTERS = {
 }
 INITIAL_T_M = {"approach": 1.0, "away": 1.5}
 #: (slave, trial, side, law).
-SLAVES = [
+SLAVES: list[tuple[str, str, Side, Law]] = [
     ("d1", "approach", "left", "paper"),
     ("d2", "approach", "right", "default"),
     ("d3", "away", "left", "default"),
@@ -43,15 +43,15 @@ def drone(ident: str, trial: str, side: str) -> DroneAt:
     return DroneAt(ident, at, yaw, SPAN)
 
 
-def spec(trial: str, side: str, law: str) -> FormationSpec:
+def spec(trial: str, side: Side, law: Law) -> FormationSpec:
     """The paper's rectangle behind the trial's master."""
     return FormationSpec(
         master=MASTERS[trial].id,
         shape="rectangle",
         distance_m=L,
         master_span_m=SPAN,
-        side=side,  # type: ignore[arg-type]
-        law=law,  # type: ignore[arg-type]
+        side=side,
+        law=law,
     )
 
 

@@ -45,11 +45,12 @@ from shared.ardrone import CtrlState
 from shared.bus import Bus, ZenohOptions
 from shared.errors import GeometryError
 from shared.fleet import Fleet, load_fleet
-from shared.geometry import FormationError, formation_error, segment_from_pose
+from shared.geometry import FormationError, SegmentAxis, formation_error, segment_from_pose
 from shared.host import loopback_block
 from shared.models import (
     BodyTruth,
     FlightCommand,
+    FlightMode,
     FormationAssignment,
     FormationSpec,
     FormationStatus,
@@ -58,7 +59,7 @@ from shared.models import (
 )
 from shared.models.mocap import MocapStatus
 from shared.models.pointer import PointerSet
-from shared.models.sim_events import SimEvent, SimEventKind, SimOcclude
+from shared.models.sim_events import OcclusionMode, SimEvent, SimEventKind, SimOcclude
 from tests.support.procs import env_for_child, wingman_command
 
 T = TypeVar("T")
@@ -196,9 +197,9 @@ class World:
         self._assigned: dict[str, _Assigned] = {}
         self._revision: dict[str, int] = {}
         self._cmd_seq = 0
-        self._spans = {d.id: (d.span_m, "+y") for d in self.drones} | {
-            b.id: (b.span_m, "+x") for b in self.bodies
-        }
+        self._spans: dict[str, tuple[float, SegmentAxis]] = {
+            d.id: (d.span_m, "+y") for d in self.drones
+        } | {b.id: (b.span_m, "+x") for b in self.bodies}
         self.bus: Bus | None = None
 
     # ------------------------------------------------------------------ set-up
@@ -411,13 +412,13 @@ class World:
 
     # ------------------------------------------------------------------ acting
 
-    def command(self, drone: str, mode: str) -> None:
+    def command(self, drone: str, mode: FlightMode) -> None:
         """Publish a FlightCommand (source 'test') to ``drone``."""
         self._cmd_seq += 1
         self._cmd_pub[drone].put(
             FlightCommand(
                 drone=drone, seq=self._cmd_seq, stamp_ns=time.time_ns(), mode=mode, source="test"
-            )  # type: ignore[arg-type]
+            )
         )
 
     def take_off(self, drones: Iterable[str] | None = None, timeout: float = 40.0) -> None:
@@ -474,13 +475,13 @@ class World:
             self._assigned.pop(drone, None)
         self.bus.delete(self.bus.keys.formation(drone))
 
-    def occlude(self, body: str, duration_s: float, mode: str = "untracked") -> int:
+    def occlude(self, body: str, duration_s: float, mode: OcclusionMode = "untracked") -> int:
         """Lose ``body`` from the mocap now for ``duration_s``; returns when it was asked (ns)."""
         assert self.bus is not None
         asked = time.time_ns()
         self.bus.put(
             self.bus.keys.sim_occlude(),
-            SimOcclude(body=body, duration_s=duration_s, mode=mode),  # type: ignore[arg-type]
+            SimOcclude(body=body, duration_s=duration_s, mode=mode),
         )
         return asked
 
@@ -501,9 +502,9 @@ class World:
 
     def segment(self, ident: str, bodies: dict[str, BodyTruth] | None = None) -> np.ndarray:
         """Body ``ident``'s formation segment from its true pose."""
-        b = (bodies or {x.body: x for x in self.truth.bodies})[ident]  # type: ignore[union-attr]
+        b = (bodies or {x.body: x for x in self.truth.bodies})[ident]
         span, axis = self._spans[ident]
-        return segment_from_pose(b.position, b.yaw, span, axis)  # type: ignore[arg-type]
+        return segment_from_pose(b.position, b.yaw, span, axis)
 
     def _error(
         self, spec: FormationSpec, drone: str, bodies: dict[str, BodyTruth]

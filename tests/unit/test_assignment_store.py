@@ -27,7 +27,7 @@ def test_put_and_delete() -> None:
     store = AssignmentStore("d1", on_change=lambda: changes.append(1))
     assert store.current() is None
     assert store.put(payload(1))
-    assert store.current().revision == 1  # type: ignore[union-attr]
+    assert store.current().revision == 1
     assert not store.put(payload(1))  # the same again: no change
     assert store.delete()
     assert store.current() is None
@@ -39,7 +39,7 @@ def test_live_sample_wins_over_an_older_reply() -> None:
     store = AssignmentStore("d1")
     store.put(payload(3, master="d2"))
     assert not store.put(payload(2), live=False)
-    assert store.current().spec.master == "d2"  # type: ignore[union-attr]
+    assert store.current().spec.master == "d2"
     # A reply newer than anything live is taken.
     assert store.put(payload(4), live=False)
 
@@ -57,7 +57,7 @@ def test_reply_before_any_live_sample_is_taken() -> None:
     assert store.put(payload(9), live=False)
     # A live put with a lower revision (say, the API restarted) still wins.
     assert store.put(payload(1, master="d3"))
-    assert store.current().spec.master == "d3"  # type: ignore[union-attr]
+    assert store.current().spec.master == "d3"
 
 
 def test_malformed_and_foreign_assignments_are_dropped_and_counted() -> None:

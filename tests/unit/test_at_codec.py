@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 
 from shared.ardrone import (
     MAX_DATAGRAM,
+    AtCommand,
     AtSequencer,
     Calib,
     Comwdg,
@@ -113,8 +114,8 @@ REF_EMERGENCY = 290717952
         (UnknownCommand("LED", (2, 1073741824, 1)), 15, b"AT*LED=15,2,1073741824,1\r"),
     ],
 )
-def test_vectors_encode_and_decode(command: object, seq: int, wire: bytes) -> None:
-    assert command.encode(seq) == wire  # type: ignore[attr-defined]
+def test_vectors_encode_and_decode(command: AtCommand, seq: int, wire: bytes) -> None:
+    assert command.encode(seq) == wire
     got_seq, got = decode_command(wire)
     assert got_seq == seq
     assert got == command or got.encode(seq) == wire  # float32 rounding of 0.1 etc.
@@ -205,9 +206,9 @@ def test_empty_datagram() -> None:
         UnknownCommand("X", ('"',)),
     ],
 )
-def test_encode_rejects(bad: object) -> None:
+def test_encode_rejects(bad: AtCommand) -> None:
     with pytest.raises(CodecError):
-        bad.encode(1)  # type: ignore[attr-defined]
+        bad.encode(1)
 
 
 @pytest.mark.parametrize("seq", [-1, 2**31])
@@ -360,17 +361,17 @@ commands = st.one_of(
 
 @FUZZ
 @given(command=commands, seq=seqs)
-def test_round_trip(command: object, seq: int) -> None:
-    wire = command.encode(seq)  # type: ignore[attr-defined]
+def test_round_trip(command: AtCommand, seq: int) -> None:
+    wire = command.encode(seq)
     assert wire.endswith(b"\r")
     assert decode_command(wire) == (seq, command)
 
 
 @FUZZ
 @given(cmds=st.lists(commands, max_size=60))
-def test_pack_round_trip(cmds: list[object]) -> None:
+def test_pack_round_trip(cmds: list[AtCommand]) -> None:
     seq = AtSequencer()
-    datagrams = seq.pack(cmds)  # type: ignore[arg-type]
+    datagrams = seq.pack(cmds)
     assert all(len(d) <= MAX_DATAGRAM for d in datagrams)
     decoded = [pair for d in datagrams for pair in decode_datagram(d)]
     assert decoded == list(zip(range(1, len(cmds) + 1), cmds, strict=True))
@@ -410,8 +411,8 @@ def test_fuzz_at_alphabet(data: bytes) -> None:
         max_size=6,
     ),
 )
-def test_fuzz_mutated_datagrams(cmds: list[object], edits: list[tuple[int, int, bool]]) -> None:
-    data = bytearray(b"".join(AtSequencer().pack(cmds)))  # type: ignore[arg-type]
+def test_fuzz_mutated_datagrams(cmds: list[AtCommand], edits: list[tuple[int, int, bool]]) -> None:
+    data = bytearray(b"".join(AtSequencer().pack(cmds)))
     for pos, byte, insert in edits:
         i = pos % (len(data) + 1)
         if insert or i == len(data):

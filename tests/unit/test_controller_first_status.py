@@ -16,7 +16,7 @@ import pytest
 
 from services.controller.loop import Controller
 from shared.fleet import Fleet
-from shared.geometry import segment_from_pose
+from shared.geometry import SegmentAxis, segment_from_pose
 from shared.keys import Keys
 from shared.models import (
     BodyPose,
@@ -46,9 +46,9 @@ class _Bus:
 
 
 def _pose(
-    body: str, seq: int, position: tuple[float, float, float], yaw: float, axis: str
+    body: str, seq: int, position: tuple[float, float, float], yaw: float, axis: SegmentAxis
 ) -> BodyPose:
-    segment = segment_from_pose(position, yaw, 0.5, axis)  # type: ignore[arg-type]
+    segment = segment_from_pose(position, yaw, 0.5, axis)
     return BodyPose(
         body=body,
         frame_seq=seq,
@@ -56,7 +56,7 @@ def _pose(
         position=position,
         quaternion=(0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)),
         yaw=yaw,
-        segment=(tuple(segment[0]), tuple(segment[1])),  # type: ignore[arg-type]
+        segment=(tuple(segment[0]), tuple(segment[1])),
         tracked=True,
         quality="ok",
     )
@@ -71,7 +71,7 @@ def test_no_status_before_the_first_result_of_an_assignment() -> None:
     )
     now = [10_000_000_000]
     bus = _Bus()
-    controller = Controller(bus, fleet, "d1", clock_ns=lambda: now[0])  # type: ignore[arg-type]
+    controller = Controller(bus, fleet, "d1", clock_ns=lambda: now[0])  # type: ignore[arg-type]  # a bus that records puts
     statuses: list[FormationStatus] = bus.sent[bus.keys.formation_status("d1")]
 
     def frame(seq: int) -> None:

@@ -11,7 +11,7 @@ import time
 
 from services.controller.loop import Controller
 from shared.fleet import Fleet
-from shared.geometry import segment_from_pose
+from shared.geometry import SegmentAxis, segment_from_pose
 from shared.keys import Keys
 from shared.models import (
     BodyPose,
@@ -50,8 +50,8 @@ FLEET = Fleet.model_validate(
 )
 
 
-def pose(body: str, seq: int, position: tuple[float, float, float], yaw: float, axis: str):
-    seg = segment_from_pose(position, yaw, 0.5, axis)  # type: ignore[arg-type]
+def pose(body: str, seq: int, position: tuple[float, float, float], yaw: float, axis: SegmentAxis):
+    seg = segment_from_pose(position, yaw, 0.5, axis)
     return BodyPose(
         body=body,
         frame_seq=seq,
@@ -59,7 +59,7 @@ def pose(body: str, seq: int, position: tuple[float, float, float], yaw: float, 
         position=position,
         quaternion=(0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)),
         yaw=yaw,
-        segment=(tuple(seg[0]), tuple(seg[1])),  # type: ignore[arg-type]
+        segment=(tuple(seg[0]), tuple(seg[1])),
         tracked=True,
         quality="ok",
     )
@@ -68,7 +68,7 @@ def pose(body: str, seq: int, position: tuple[float, float, float], yaw: float, 
 def test_a_command_waits_for_both_poses_of_its_frame() -> None:
     bus = StubBus()
     clock = [0]
-    c = Controller(bus, FLEET, "d1", clock_ns=lambda: clock[0])  # type: ignore[arg-type]
+    c = Controller(bus, FLEET, "d1", clock_ns=lambda: clock[0])  # type: ignore[arg-type]  # a bus that records puts
     spec = FormationSpec(master="pointer", shape="rectangle", distance_m=2.0)
     a = FormationAssignment(drone="d1", revision=1, spec=spec, assigned_at_ns=1, assigned_by="t")
     c.assignments.put(a.model_dump_json().encode())
@@ -76,7 +76,7 @@ def test_a_command_waits_for_both_poses_of_its_frame() -> None:
     sent = bus.publishers[bus.keys.command("d1")].sent
 
     def moves() -> list[int]:
-        return [x.frame_seq for x in sent if x.mode == "move"]  # type: ignore[attr-defined]
+        return [x.frame_seq for x in sent if x.mode == "move"]  # type: ignore[attr-defined]  # FlightCommands
 
     def frame(seq: int, bodies: tuple[str, ...]) -> None:
         clock[0] += 10_000_000

@@ -14,6 +14,8 @@ from shared.geometry import (
     AXIS_ANGLE,
     FormationError,
     FormationShape,
+    SegmentAxis,
+    Side,
     formation_error,
     goal_segment,
     segment_from_pose,
@@ -31,7 +33,7 @@ angle = st.floats(-math.pi, math.pi, allow_nan=False, allow_infinity=False)
 any_angle = st.floats(-20.0, 20.0, allow_nan=False, allow_infinity=False)
 length = st.floats(0.1, 10.0, allow_nan=False, allow_infinity=False)
 span = st.floats(0.1, 5.0, allow_nan=False, allow_infinity=False)
-side = st.sampled_from(["left", "right"])
+side: st.SearchStrategy[Side] = st.sampled_from(["left", "right"])
 axis = st.sampled_from(AXES)
 point = st.tuples(coord, coord, height).map(np.array)
 
@@ -122,14 +124,14 @@ def test_shape_validation(kwargs: dict[str, object]) -> None:
     base: dict[str, object] = {"distance_m": 2.0, "master_span_m": 0.5, "slave_span_m": 0.5}
     base.update(kwargs)
     with pytest.raises(GeometryError):
-        FormationShape(**base)  # type: ignore[arg-type]
+        FormationShape(**base)  # type: ignore[arg-type]  # bad values: the test
 
 
 def test_shape_is_frozen_and_geometry_error_is_a_wingman_error() -> None:
     shape = FormationShape(2, 1, 1)
     assert isinstance(shape.distance_m, float)
     with pytest.raises(AttributeError):
-        shape.distance_m = 3.0  # type: ignore[misc]
+        shape.distance_m = 3.0  # type: ignore[misc]  # frozen: the test
     assert issubclass(GeometryError, WingmanError)
 
 
@@ -169,11 +171,11 @@ def test_paper_two_quadrant_heading_flips_the_goal_behind() -> None:
 
 @pytest.mark.parametrize("heading_deg", [45.0, 135.0, 225.0, 315.0])
 @pytest.mark.parametrize("which", ["left", "right"])
-def test_quadrants_explicit(heading_deg: float, which: str) -> None:
+def test_quadrants_explicit(heading_deg: float, which: Side) -> None:
     w = math.radians(heading_deg)
     origin = np.array([1.0, -2.0, 1.5])
     master = master_from(origin, w, 0.6)
-    shape = FormationShape(2.0, 0.6, 0.4, which)  # type: ignore[arg-type]
+    shape = FormationShape(2.0, 0.6, 0.4, which)
     s = 1.0 if which == "left" else -1.0
     d = np.array([math.cos(w), math.sin(w), 0.0])
     n = np.array([-math.sin(w), math.cos(w), 0.0])
@@ -191,9 +193,11 @@ def test_quadrants_explicit(heading_deg: float, which: str) -> None:
 
 @PROPERTY
 @given(origin=point, heading=any_angle, l_m=length, lp_m=span, which=side)
-def test_rectangle(origin: np.ndarray, heading: float, l_m: float, lp_m: float, which: str) -> None:
+def test_rectangle(
+    origin: np.ndarray, heading: float, l_m: float, lp_m: float, which: Side
+) -> None:
     master = master_from(origin, heading, lp_m)
-    p1, p2 = goal_segment(master, FormationShape(l_m, lp_m, lp_m, which))  # type: ignore[arg-type]
+    p1, p2 = goal_segment(master, FormationShape(l_m, lp_m, lp_m, which))
     o, p = master
     o, p, p1, p2 = (v[:2] for v in (o, p, p1, p2))
     op, pp2, p1p2, op1 = p - o, p2 - p, p2 - p1, p1 - o
@@ -208,9 +212,9 @@ def test_rectangle(origin: np.ndarray, heading: float, l_m: float, lp_m: float, 
 
 @PROPERTY
 @given(origin=point, heading=any_angle, l_m=length, which=side)
-def test_square(origin: np.ndarray, heading: float, l_m: float, which: str) -> None:
+def test_square(origin: np.ndarray, heading: float, l_m: float, which: Side) -> None:
     master = master_from(origin, heading, l_m)
-    p1, p2 = goal_segment(master, FormationShape(l_m, l_m, l_m, which))  # type: ignore[arg-type]
+    p1, p2 = goal_segment(master, FormationShape(l_m, l_m, l_m, which))
     ring = [master[0][:2], master[1][:2], p2[:2], p1[:2]]
     sides = [ring[(i + 1) % 4] - ring[i] for i in range(4)]
     for i in range(4):
@@ -221,11 +225,11 @@ def test_square(origin: np.ndarray, heading: float, l_m: float, which: str) -> N
 @PROPERTY
 @given(origin=point, heading=any_angle, l_m=length, lp_m=span, lq_m=span, which=side)
 def test_isosceles_trapezoid(
-    origin: np.ndarray, heading: float, l_m: float, lp_m: float, lq_m: float, which: str
+    origin: np.ndarray, heading: float, l_m: float, lp_m: float, lq_m: float, which: Side
 ) -> None:
     assume(abs(lp_m - lq_m) > 1e-3)
     master = master_from(origin, heading, lp_m)
-    goal = goal_segment(master, FormationShape(l_m, lp_m, lq_m, which))  # type: ignore[arg-type]
+    goal = goal_segment(master, FormationShape(l_m, lp_m, lq_m, which))
     o, p = (v[:2] for v in master)
     p1, p2 = (v[:2] for v in goal)
     d = unit(p - o)
@@ -263,7 +267,11 @@ def test_goal_altitude_and_direction(o: np.ndarray, p: np.ndarray, shape: Format
 @PROPERTY
 @given(origin=point, heading=any_angle, shape=shapes(), ax=axis, at_goal_exactly=st.booleans())
 def test_at_the_goal_nothing_to_do(
-    origin: np.ndarray, heading: float, shape: FormationShape, ax: str, at_goal_exactly: bool
+    origin: np.ndarray,
+    heading: float,
+    shape: FormationShape,
+    ax: SegmentAxis,
+    at_goal_exactly: bool,
 ) -> None:
     master = master_from(origin, heading, shape.master_span_m)
     goal = goal_segment(master, shape)
@@ -271,8 +279,8 @@ def test_at_the_goal_nothing_to_do(
         slave = goal
     else:
         goal_yaw = heading - AXIS_ANGLE[ax]
-        slave = segment_from_pose(goal.mean(axis=0), goal_yaw, shape.slave_span_m, ax)  # type: ignore[arg-type]
-    err = formation_error(master, slave, shape, ax)  # type: ignore[arg-type]
+        slave = segment_from_pose(goal.mean(axis=0), goal_yaw, shape.slave_span_m, ax)
+    err = formation_error(master, slave, shape, ax)
     np.testing.assert_allclose(err.translation, 0.0, atol=TOL)
     np.testing.assert_allclose(err.translation_body, 0.0, atol=TOL)
     assert err.distance_m == pytest.approx(0.0, abs=TOL)
@@ -305,7 +313,7 @@ def test_rigid_motion_invariance(
     origin: np.ndarray,
     heading: float,
     shape: FormationShape,
-    ax: str,
+    ax: SegmentAxis,
     q_mid: np.ndarray,
     q_yaw: float,
     q_span: float,
@@ -314,15 +322,15 @@ def test_rigid_motion_invariance(
     pivot: np.ndarray,
 ) -> None:
     master = master_from(origin, heading, shape.master_span_m)
-    slave = segment_from_pose(q_mid, q_yaw, q_span, ax)  # type: ignore[arg-type]
+    slave = segment_from_pose(q_mid, q_yaw, q_span, ax)
 
     def move(seg: np.ndarray) -> np.ndarray:
         out = np.array(seg, dtype=float)
         out[:, :2] = (out[:, :2] - pivot[:2]) @ rot(a).T + pivot[:2]
         return out + offset
 
-    e0 = formation_error(master, slave, shape, ax)  # type: ignore[arg-type]
-    e1 = formation_error(move(master), move(slave), shape, ax)  # type: ignore[arg-type]
+    e0 = formation_error(master, slave, shape, ax)
+    e1 = formation_error(move(master), move(slave), shape, ax)
     np.testing.assert_allclose(e1.translation_body, e0.translation_body, atol=1e-8)
     assert angle_close(e1.theta, e0.theta, 1e-8)
     assert e1.distance_m == pytest.approx(e0.distance_m, abs=1e-8)
@@ -347,14 +355,14 @@ def test_error_relations(
     origin: np.ndarray,
     heading: float,
     shape: FormationShape,
-    ax: str,
+    ax: SegmentAxis,
     q_mid: np.ndarray,
     q_yaw: float,
     q_span: float,
 ) -> None:
     master = master_from(origin, heading, shape.master_span_m)
-    slave = segment_from_pose(q_mid, q_yaw, q_span, ax)  # type: ignore[arg-type]
-    err = formation_error(master, slave, shape, ax)  # type: ignore[arg-type]
+    slave = segment_from_pose(q_mid, q_yaw, q_span, ax)
+    err = formation_error(master, slave, shape, ax)
     assert isinstance(err, FormationError)
     pm = err.goal.mean(axis=0)
     np.testing.assert_allclose(err.translation, pm - q_mid, atol=TOL)
@@ -386,7 +394,7 @@ def test_theta_sign(
     origin: np.ndarray,
     heading: float,
     shape: FormationShape,
-    ax: str,
+    ax: SegmentAxis,
     eps: float,
     ccw: bool,
     shift: tuple[float, float, float],
@@ -395,8 +403,8 @@ def test_theta_sign(
     master = master_from(origin, heading, shape.master_span_m)
     turn = eps if ccw else -eps
     yaw = heading - AXIS_ANGLE[ax] + turn
-    slave = segment_from_pose(np.array(shift), yaw, shape.slave_span_m, ax)  # type: ignore[arg-type]
-    err = formation_error(master, slave, shape, ax)  # type: ignore[arg-type]
+    slave = segment_from_pose(np.array(shift), yaw, shape.slave_span_m, ax)
+    err = formation_error(master, slave, shape, ax)
     assert err.theta == pytest.approx(-turn, abs=1e-9)
     assert (err.theta > 0) == (not ccw)
 
@@ -424,7 +432,7 @@ def test_body_frame_signs(
     origin: np.ndarray,
     heading: float,
     shape: FormationShape,
-    ax: str,
+    ax: SegmentAxis,
     yaw: float,
     r: float,
     direction: str,
@@ -436,8 +444,8 @@ def test_body_frame_signs(
     left = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
     up = np.array([0.0, 0.0, 1.0])
     vec = {"ahead": fwd, "left": left, "up": up}[direction]
-    slave = segment_from_pose(pm - r * vec, yaw, shape.slave_span_m, ax)  # type: ignore[arg-type]
-    tb = formation_error(master, slave, shape, ax).translation_body  # type: ignore[arg-type]
+    slave = segment_from_pose(pm - r * vec, yaw, shape.slave_span_m, ax)
+    tb = formation_error(master, slave, shape, ax).translation_body
     expected = {"ahead": [r, 0, 0], "left": [0, r, 0], "up": [0, 0, r]}[direction]
     np.testing.assert_allclose(tb, expected, atol=1e-9)
 
@@ -475,9 +483,10 @@ def test_paper_eq5_fits_only_segment_along_minus_y(
     the exact opposite of the right translation.
     """
     master = master_from(origin, heading, shape.master_span_m)
-    for ax, sign in (("-y", 1.0), ("+y", -1.0)):
-        slave = segment_from_pose(q_mid, q_yaw, q_span, ax)  # type: ignore[arg-type]
-        err = formation_error(master, slave, shape, ax)  # type: ignore[arg-type]
+    signs: dict[SegmentAxis, float] = {"-y": 1.0, "+y": -1.0}
+    for ax, sign in signs.items():
+        slave = segment_from_pose(q_mid, q_yaw, q_span, ax)
+        err = formation_error(master, slave, shape, ax)
         tx, ty = err.translation[:2]
         alpha = math.atan2(tx, ty) - err.theta + err.master_heading
         ux = math.hypot(tx, ty) * math.cos(alpha)
@@ -510,11 +519,11 @@ SHAPE = FormationShape(2.0, 0.5, 0.5)
 )
 def test_degenerate_segments_raise(bad: object, which: str) -> None:
     with pytest.raises(GeometryError, match="master"):
-        goal_segment(bad, SHAPE)  # type: ignore[arg-type]
+        goal_segment(bad, SHAPE)  # type: ignore[arg-type]  # bad segments: the test
     with pytest.raises(GeometryError, match="master"):
-        formation_error(bad, GOOD, SHAPE)  # type: ignore[arg-type]
+        formation_error(bad, GOOD, SHAPE)  # type: ignore[arg-type]  # bad segments: the test
     with pytest.raises(GeometryError, match="slave"):
-        formation_error(GOOD, bad, SHAPE)  # type: ignore[arg-type]
+        formation_error(GOOD, bad, SHAPE)  # type: ignore[arg-type]  # bad segments: the test
 
 
 def test_zero_length_message_is_clear() -> None:
@@ -527,9 +536,9 @@ def test_zero_length_message_is_clear() -> None:
 
 def test_unknown_axis_raises() -> None:
     with pytest.raises(GeometryError, match="axis"):
-        formation_error(GOOD, GOOD + np.array([0.0, 2.0, 0.0]), SHAPE, "+z")  # type: ignore[arg-type]
+        formation_error(GOOD, GOOD + np.array([0.0, 2.0, 0.0]), SHAPE, "+z")  # type: ignore[arg-type]  # an unknown axis: the test
     with pytest.raises(GeometryError, match="axis"):
-        segment_from_pose(np.zeros(3), 0.0, 1.0, "x")  # type: ignore[arg-type]
+        segment_from_pose(np.zeros(3), 0.0, 1.0, "x")  # type: ignore[arg-type]  # an unknown axis: the test
 
 
 def test_far_apart_but_finite_overflow_raises_not_nan() -> None:
@@ -558,8 +567,8 @@ def test_any_input_raises_or_is_finite(values: list[float]) -> None:
 
 @PROPERTY
 @given(pos=point, yaw=any_angle, s=span, ax=axis)
-def test_segment_from_pose(pos: np.ndarray, yaw: float, s: float, ax: str) -> None:
-    seg = segment_from_pose(pos, yaw, s, ax)  # type: ignore[arg-type]
+def test_segment_from_pose(pos: np.ndarray, yaw: float, s: float, ax: SegmentAxis) -> None:
+    seg = segment_from_pose(pos, yaw, s, ax)
     assert seg.shape == (2, 3)
     np.testing.assert_allclose(seg.mean(axis=0), pos, atol=TOL)
     np.testing.assert_allclose(seg[:, 2], pos[2], atol=0)
@@ -569,9 +578,14 @@ def test_segment_from_pose(pos: np.ndarray, yaw: float, s: float, ax: str) -> No
 
 
 def test_segment_from_pose_axes_explicit() -> None:
-    cases = {"+x": [1.0, 0.0], "+y": [0.0, 1.0], "-x": [-1.0, 0.0], "-y": [0.0, -1.0]}
+    cases: dict[SegmentAxis, list[float]] = {
+        "+x": [1.0, 0.0],
+        "+y": [0.0, 1.0],
+        "-x": [-1.0, 0.0],
+        "-y": [0.0, -1.0],
+    }
     for ax, direction in cases.items():
-        seg = segment_from_pose(np.array([1.0, 2.0, 3.0]), 0.0, 2.0, ax)  # type: ignore[arg-type]
+        seg = segment_from_pose(np.array([1.0, 2.0, 3.0]), 0.0, 2.0, ax)
         np.testing.assert_allclose(seg[1, :2] - seg[0, :2], 2.0 * np.array(direction), atol=TOL)
 
 

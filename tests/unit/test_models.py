@@ -88,7 +88,7 @@ def test_command_u_is_bounded() -> None:
     with pytest.raises(ValidationError, match="less than or equal to 1"):
         FlightCommand(drone="d1", seq=1, stamp_ns=1, mode="move", u=(1.5, 0, 0, 0), source="x")
     with pytest.raises(ValidationError):
-        FlightCommand(drone="d1", seq=1, stamp_ns=1, mode="move", u=(0, 0, 0), source="x")
+        FlightCommand(drone="d1", seq=1, stamp_ns=1, mode="move", u=(0, 0, 0), source="x")  # type: ignore[arg-type]  # three components: refused
 
 
 def test_unknown_fields_and_bad_ids_are_refused() -> None:

@@ -14,6 +14,8 @@ from shared.geometry import (
     AXIS_ANGLE,
     FormationError,
     FormationShape,
+    SegmentAxis,
+    Side,
     formation_error,
     goal_segment,
     segment_from_pose,
@@ -63,14 +65,14 @@ def test_defaults() -> None:
 @pytest.mark.parametrize("name", ["kx", "ky", "kz", "kyaw"])
 def test_gains_rejected(name: str, bad: object) -> None:
     with pytest.raises(GeometryError, match=name):
-        PaperGains(**{name: bad})  # type: ignore[arg-type]
+        PaperGains(**{name: bad})  # type: ignore[arg-type]  # bad gains: the test
 
 
 @pytest.mark.parametrize("bad", [-0.1, math.nan, math.inf])
 @pytest.mark.parametrize("name", ["position_m", "yaw_rad"])
 def test_tolerance_rejected(name: str, bad: float) -> None:
     with pytest.raises(GeometryError, match=name):
-        Tolerance(**{name: bad})  # type: ignore[arg-type]
+        Tolerance(**{name: bad})
 
 
 # --------------------------------------------------------------------------- Eq. 8
@@ -174,7 +176,7 @@ def test_never_nan_and_always_saturated(
     direction=st.sampled_from(["ahead", "left", "up"]),
 )
 def test_command_signs(
-    origin: np.ndarray, heading: float, ax: str, eps: float, r: float, direction: str
+    origin: np.ndarray, heading: float, ax: SegmentAxis, eps: float, r: float, direction: str
 ) -> None:
     """Clockwise of the goal -> vyaw > 0; goal ahead -> vx > 0; left -> vy > 0; above -> vz > 0."""
     shape = FormationShape(2.0, 0.5, 0.5)
@@ -186,8 +188,8 @@ def test_command_signs(
         "left": np.array([-math.sin(yaw), math.cos(yaw), 0.0]),
         "up": np.array([0.0, 0.0, 1.0]),
     }[direction]
-    slave = segment_from_pose(pm - r * vec, yaw, 0.5, ax)  # type: ignore[arg-type]
-    cmd = paper_command(formation_error(master, slave, shape, ax))  # type: ignore[arg-type]
+    slave = segment_from_pose(pm - r * vec, yaw, 0.5, ax)
+    cmd = paper_command(formation_error(master, slave, shape, ax))
     assert not cmd.converged
     assert cmd.u[3] > 0.0
     index = {"ahead": 0, "left": 1, "up": 2}[direction]
@@ -206,7 +208,12 @@ def test_command_signs(
     which=st.sampled_from(["left", "right"]),
 )
 def test_closed_loop_converges_on_an_ideal_drone(
-    origin: np.ndarray, heading: float, ax: str, start: np.ndarray, start_yaw: float, which: str
+    origin: np.ndarray,
+    heading: float,
+    ax: SegmentAxis,
+    start: np.ndarray,
+    start_yaw: float,
+    which: Side,
 ) -> None:
     """A kinematic drone (velocity = u × limits) under the law reaches the band.
 
@@ -214,12 +221,12 @@ def test_closed_loop_converges_on_an_ideal_drone(
     body-frame motion. Limits: 1 m/s horizontal, 0.7 m/s vertical, 1.75 rad/s
     yaw; updates every 1/6 s as in the paper.
     """
-    shape = FormationShape(2.0, 0.5, 0.5, which)  # type: ignore[arg-type]
+    shape = FormationShape(2.0, 0.5, 0.5, which)
     master = master_from(origin, heading, 0.5)
     pos, yaw, dt = start.astype(float), start_yaw, 1.0 / 6.0
     for _ in range(2000):
-        slave = segment_from_pose(pos, yaw, 0.5, ax)  # type: ignore[arg-type]
-        cmd = paper_command(formation_error(master, slave, shape, ax))  # type: ignore[arg-type]
+        slave = segment_from_pose(pos, yaw, 0.5, ax)
+        cmd = paper_command(formation_error(master, slave, shape, ax))
         if cmd.converged:
             break
         vx, vy, vz, vyaw = cmd.u

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from services.controller.safety import DroneView, PoseWatch, SafetyMonitor, Verdict
+from shared.models import FormationState
 
 MS = 1_000_000
 S = 1_000_000_000
@@ -26,7 +27,7 @@ class World:
         self.own_visible = True
         self.master_visible = True
         self.mocap = True
-        self.master_state: str | None = None
+        self.master_state: FormationState | None = None
 
     def frame(self) -> None:
         if self.mocap:
@@ -43,7 +44,7 @@ class World:
             drone=DroneView(self.now, link_ok=True, flying=self.flying, emergency=False),
             own=self.own,
             master=self.master,
-            master_state=self.master_state,  # type: ignore[arg-type]
+            master_state=self.master_state,
             master_name="d0",
             newest_frame=self.seq,
         )
@@ -173,7 +174,7 @@ def test_own_loss_wins_over_master_loss() -> None:
 
 
 @pytest.mark.parametrize("state", ["holding", "failsafe_hover", "landing"])
-def test_master_drone_holding_makes_the_slave_hold(state: str) -> None:
+def test_master_drone_holding_makes_the_slave_hold(state: FormationState) -> None:
     w = World()
     w.master_state = state
     v = w.run(0.01)[0][1]
@@ -181,7 +182,7 @@ def test_master_drone_holding_makes_the_slave_hold(state: str) -> None:
 
 
 @pytest.mark.parametrize("state", [None, "idle", "tracking"])
-def test_master_drone_otherwise_is_followed(state: str | None) -> None:
+def test_master_drone_otherwise_is_followed(state: FormationState | None) -> None:
     w = World()
     w.master_state = state
     assert w.run(0.01)[0][1].state == "tracking"

@@ -108,7 +108,7 @@ def test_non_finite_input_is_ignored() -> None:
     feed(est, (1.0, 0.0, 0.0), 10)
     est.update(10**9 + 100 * MS, (math.nan, 0.0, 0.0))
     est.update(10**9 + 110 * MS, (math.inf, 0.0, 0.0))
-    est.update(10**9 + 120 * MS, "xyz")  # type: ignore[arg-type]
+    est.update(10**9 + 120 * MS, "xyz")
     assert est.ignored == 3
     assert np.all(np.isfinite(est.velocity()))
 
