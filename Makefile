@@ -18,9 +18,14 @@ $(VENV)/.installed: pyproject.toml
 demo: $(VENV)/.installed
 	$(VENV)/bin/wingman demo $(ARGS)
 
-## test: lint, then every test, two at a time
-test: $(VENV)/.installed
+## lint: ruff (rules and formatting), then mypy (strict on shared/; pyproject.toml)
+lint: $(VENV)/.installed
 	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+	$(PY) -m mypy
+
+## test: lint, then every test, two at a time
+test: lint
 	$(PY) -m pytest -n 2 -q $(ARGS)
 
 ## bench: every benchmark; results go to docs/benchmarks.md
