@@ -18,10 +18,15 @@ $(VENV)/.installed: pyproject.toml
 demo: $(VENV)/.installed
 	$(VENV)/bin/wingman demo $(ARGS)
 
+## lint: ruff (rules and formatting), then mypy (strict on shared/; pyproject.toml)
+lint: $(VENV)/.installed
+	$(PY) -m ruff check .
+	$(PY) -m ruff format --check .
+	$(PY) -m mypy
+
 ## test: lint, then every test, two at a time (the live page's tests need chromium:
 ## installed with apt when missing and run as root; otherwise they fail saying so)
-test: $(VENV)/.installed
-	$(PY) -m ruff check .
+test: lint
 	@command -v chromium >/dev/null || [ "$$(id -u)" != 0 ] || \
 		{ apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; } || \
 		echo "make test: chromium could not be installed; the live page's tests will fail"
@@ -32,4 +37,4 @@ bench: $(VENV)/.installed
 	$(PY) -m bench $(ARGS)
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis
+	rm -rf $(VENV) .pytest_cache .ruff_cache .mypy_cache .hypothesis

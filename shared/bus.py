@@ -24,10 +24,10 @@ import logging
 import os
 import threading
 from collections import Counter
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Generic, Literal, TypeVar
+from typing import Any, Generic, Literal, TypeVar
 
 import zenoh
 from pydantic import BaseModel, ValidationError
@@ -38,6 +38,7 @@ log = logging.getLogger(__name__)
 
 M = TypeVar("M", bound=BaseModel)
 E = TypeVar("E")
+T = TypeVar("T")
 Mode = Literal["client", "peer", "router"]
 JSON = zenoh.Encoding.APPLICATION_JSON
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
@@ -124,12 +125,14 @@ def zenoh_options(
     ``mode``, ``prefix`` attributes), and the defaults.
     """
 
-    def pick(cli: object, env: object, fleet_attr: str, default: object) -> object:
+    def pick(cli: T | None, env: T | None, fleet_attr: str, default: T) -> T:
         if cli is not None:
             return cli
         if env is not None:
             return env
-        value = getattr(fleet_zenoh, fleet_attr, None) if fleet_zenoh is not None else None
+        value: T | None = (
+            getattr(fleet_zenoh, fleet_attr, None) if fleet_zenoh is not None else None
+        )
         return default if value is None else value
 
     cli = vars(args) if args is not None else {}
@@ -140,12 +143,12 @@ def zenoh_options(
     config_file = pick(cli.get("zenoh_config"), os.environ.get(ENV_CONFIG), "config_file", None)
     scouting = pick(cli.get("multicast_scouting"), None, "multicast_scouting", False)
     return ZenohOptions(
-        mode=mode,  # type: ignore[arg-type]
-        connect=tuple(connect),  # type: ignore[arg-type]
-        listen=tuple(listen),  # type: ignore[arg-type]
+        mode=mode,
+        connect=tuple(connect),
+        listen=tuple(listen),
         multicast_scouting=bool(scouting),
         prefix=str(prefix),
-        config_file=Path(config_file) if config_file else None,  # type: ignore[arg-type]
+        config_file=Path(config_file) if config_file else None,
     )
 
 
@@ -252,7 +255,7 @@ class Bus:
         """This session's Zenoh id."""
         return str(self._opened().zid())
 
-    def publisher(self, key: str, *, express: bool = True) -> Publisher:
+    def publisher(self, key: str, *, express: bool = True) -> Publisher[BaseModel]:
         """A typed publisher on ``key``. ``express`` sends at once, unbatched."""
         return Publisher(self._declare_publisher(key, express=express))
 
@@ -289,7 +292,7 @@ class Bus:
         callback: Callable[[M], None],
         *,
         only: Callable[[str], bool] | None = None,
-    ) -> zenoh.Subscriber:
+    ) -> zenoh.Subscriber[None]:
         """Call ``callback`` with each valid ``model`` on ``key``; drop and count the rest.
 
         ``only``, if given, is asked first with each sample's key: a sample it
@@ -315,9 +318,9 @@ class Bus:
     def subscribe_raw(
         self,
         key: str,
-        on_put: Callable[[str, bytes], None],
-        on_delete: Callable[[str], None] | None = None,
-    ) -> zenoh.Subscriber:
+        on_put: Callable[[str, bytes], object],
+        on_delete: Callable[[str], object] | None = None,
+    ) -> zenoh.Subscriber[None]:
         """Call ``on_put(key, payload)`` with each put's bytes, undecoded, and
         ``on_delete(key)`` with each delete (ignored if None). A callback that
         raises is logged; the subscription goes on."""
@@ -336,7 +339,7 @@ class Bus:
 
     def watch_alive(
         self, on_change: Callable[[str, bool], None], key: str = ""
-    ) -> zenoh.Subscriber:
+    ) -> zenoh.Subscriber[None]:
         """Call ``on_change(token_key, alive)`` as liveliness tokens under ``key`` (default:
         all) appear (True) and vanish (False); the tokens alive already come first."""
         handler = _sample_handler(
@@ -350,7 +353,7 @@ class Bus:
 
     def serve(
         self, key: str, answer: Callable[[str], Iterable[tuple[str, BaseModel]]]
-    ) -> zenoh.Queryable:
+    ) -> zenoh.Queryable[None]:
         """Answer queries on ``key``: ``answer(selector_key)`` yields (key, message) replies."""
 
         def on_query(query: zenoh.Query) -> None:
@@ -382,7 +385,7 @@ class Bus:
 
 
 def _sample_handler(
-    on_put: Callable[[str, bytes], None], on_delete: Callable[[str], None] | None
+    on_put: Callable[[str, bytes], object], on_delete: Callable[[str], object] | None
 ) -> Callable[[zenoh.Sample], None]:
     """A zenoh sample callback: puts to ``on_put``, deletes to ``on_delete``; never raises."""
 
@@ -399,6 +402,6 @@ def _sample_handler(
 
 
 def _short(err: ValidationError) -> str:
-    first = err.errors()[0] if err.errors() else {}
+    first: Mapping[str, Any] = err.errors()[0] if err.errors() else {}
     loc = ".".join(str(p) for p in first.get("loc", ()))
     return f"{err.error_count()} error(s), first at '{loc}': {first.get('msg', err)}"

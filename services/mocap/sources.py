@@ -26,9 +26,11 @@ import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from pydantic import ValidationError
 
+from shared.fleet import Fleet
 from shared.keys import ANY_PREFIX
 from shared.models.pose import BodyPose
 from shared.natnet import NAT_CONNECT, NAT_SERVERINFO, message_id, packet
@@ -70,10 +72,10 @@ def natnet_ping(host: str, port: int, timeout_s: float = 0.5) -> bool:
     return False
 
 
-def mock_rigid_bodies(fleet: object) -> str:
+def mock_rigid_bodies(fleet: Fleet) -> str:
     """libmotioncapture mock's ``rigid_bodies`` option: each fleet body at its start pose."""
     parts = []
-    members = list(fleet.drones) + list(fleet.bodies)  # type: ignore[attr-defined]
+    members = list(fleet.drones) + list(fleet.bodies)
     for m in members:
         x, y, z = m.start.position
         half = math.radians(m.start.yaw_deg) / 2.0
@@ -98,7 +100,7 @@ class LibmotioncaptureSource:
         self.kind = kind
         self.host = host
         self.options = connect_options(host, options)
-        self._mc: object | None = None
+        self._mc: Any = None  # libmotioncapture's, untyped
 
     def open(self, stop: threading.Event, clock: Callable[[], float] = time.monotonic) -> bool:
         """Connect; for optitrack, first wait until the server answers. False if stopped."""
@@ -124,10 +126,10 @@ class LibmotioncaptureSource:
         if mc is None:
             raise RuntimeError("open() the source first")
         while not stop.is_set():
-            mc.waitForNextFrame()  # type: ignore[attr-defined]
+            mc.waitForNextFrame()
             recv_ns = time.time_ns()
             bodies = {}
-            for name, rb in mc.rigidBodies.items():  # type: ignore[attr-defined]
+            for name, rb in mc.rigidBodies.items():
                 r = rb.rotation
                 bodies[name] = (rb.position.tolist(), (r.x, r.y, r.z, r.w))
             yield RawFrame(recv_ns, bodies)

@@ -34,6 +34,7 @@ from services.sim.dynamics import quaternion_from_euler
 from shared.fleet import BodyConfig, Fleet
 from shared.geometry import yaw_from_quaternion_floats
 from shared.models import BodyTruth, SimTruth
+from shared.models.base import Quaternion, Vec3
 
 __all__ = [
     "Arena",
@@ -47,19 +48,17 @@ __all__ = [
 
 log = logging.getLogger("wingman.sim.arena")
 
-Vec3 = tuple[float, float, float]
-Quat = tuple[float, float, float, float]
-
 
 class Pose(NamedTuple):
     """A rigid body's pose: position (m, world, z up) and orientation (x, y, z, w)."""
 
     position: Vec3
-    quaternion: Quat
+    quaternion: Quaternion
 
 
-#: A body's pose as a function of the simulated time, s.
-BodyMotion = Callable[[float], Pose]
+#: A body's pose as a function of the simulated time, s: any (position, quaternion)
+#: sequences (a :class:`Pose`, numpy arrays), read by :func:`as_pose`.
+BodyMotion = Callable[[float], tuple[Iterable[float], Iterable[float]]]
 
 
 @dataclass(frozen=True, slots=True)
@@ -74,12 +73,12 @@ class BodySnapshot:
     """
 
     position: Vec3
-    quaternion: Quat
+    quaternion: Quaternion
     velocity: Vec3
     yaw: float
 
 
-def as_pose(pose: object) -> Pose:
+def as_pose(pose: tuple[Iterable[float], Iterable[float]]) -> Pose:
     """``(position, quaternion)`` of any sequences (tuples, numpy arrays) as a :class:`Pose`.
 
     The quaternion is normalised.
@@ -87,8 +86,8 @@ def as_pose(pose: object) -> Pose:
     Raises:
         ValueError: not 3 + 4 finite numbers, or a zero quaternion.
     """
-    position = tuple(float(v) for v in pose[0])  # type: ignore[index]
-    quaternion = tuple(float(v) for v in pose[1])  # type: ignore[index]
+    position = tuple(float(v) for v in pose[0])
+    quaternion = tuple(float(v) for v in pose[1])
     if len(position) != 3 or len(quaternion) != 4:
         raise ValueError("a pose is (position xyz, quaternion xyzw)")
     if not all(math.isfinite(v) for v in (*position, *quaternion)):
@@ -96,7 +95,7 @@ def as_pose(pose: object) -> Pose:
     norm = math.sqrt(sum(v * v for v in quaternion))
     if norm < 1e-9:
         raise ValueError("zero quaternion")
-    return Pose(position, tuple(v / norm for v in quaternion))  # type: ignore[arg-type]
+    return Pose(position, tuple(v / norm for v in quaternion))  # type: ignore[arg-type]  # lengths checked
 
 
 def still(pose: Pose) -> BodyMotion:
@@ -106,8 +105,9 @@ def still(pose: Pose) -> BodyMotion:
 
 def start_pose(body: BodyConfig) -> Pose:
     """A fleet body's start pose."""
-    position = tuple(float(v) for v in body.start.position)
-    return Pose(position, quaternion_from_euler(0.0, 0.0, math.radians(body.start.yaw_deg)))  # type: ignore[arg-type]
+    return Pose(
+        body.start.position, quaternion_from_euler(0.0, 0.0, math.radians(body.start.yaw_deg))
+    )
 
 
 class ScriptedBody:
@@ -135,8 +135,8 @@ class ScriptedBody:
                 self._failed = True
             self.velocity = (0.0, 0.0, 0.0)
             return
-        old = self.pose.position
-        self.velocity = tuple((n - o) / dt for n, o in zip(new.position, old, strict=True))  # type: ignore[assignment]
+        (nx, ny, nz), (ox, oy, oz) = new.position, self.pose.position
+        self.velocity = ((nx - ox) / dt, (ny - oy) / dt, (nz - oz) / dt)
         self.pose = new
 
     def snapshot(self) -> BodySnapshot:

@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
 from functools import lru_cache
 
@@ -58,10 +59,9 @@ import numpy.typing as npt
 
 from shared.airframe import Airframe
 from shared.errors import GeometryError
-from shared.geometry import FormationError
+from shared.geometry import FloatArray, FormationError
 from shared.laws.paper import Tolerance
 
-FloatArray = npt.NDArray[np.float64]
 _MODEL_STEP_S = 0.04
 """s, the step of the model's replay (its lags are discretised exactly)."""
 
@@ -178,7 +178,8 @@ def _clip(x: float, lim: float = 1.0) -> float:
 
 def _finite3(v: npt.ArrayLike, name: str) -> tuple[float, float, float]:
     try:
-        x, y, z = v.tolist() if isinstance(v, np.ndarray) else v  # type: ignore[misc]
+        values: Sequence[float] = v.tolist() if isinstance(v, np.ndarray) else v  # type: ignore[assignment]  # not 3 numbers: raises below
+        x, y, z = values
         x, y, z = float(x), float(y), float(z)
     except (TypeError, ValueError):
         raise GeometryError(f"{name} must be 3 numbers, got {v!r}") from None

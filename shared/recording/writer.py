@@ -51,7 +51,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib import metadata as importlib_metadata
 from pathlib import Path
-from typing import IO, Literal
+from typing import IO, Literal, TypeGuard
 
 from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 from pydantic import BaseModel, ValidationError
@@ -124,7 +124,7 @@ def _stamp_in(payload: bytes, name: str | None) -> int | None:
     return int(found.group(1)) if found else None
 
 
-def _valid_time(value: object) -> bool:
+def _valid_time(value: object) -> TypeGuard[int]:
     return type(value) is int and 0 <= value < _MAX_U64
 
 
@@ -350,8 +350,10 @@ class FlightRecorder:
         tracked = message.tracked if isinstance(message, BodyPose) else None
         last = self._sample_due.get(key)
         period = self._sample_period_ns
-        on_time = last is not None and last[1] == tracked and 0 <= stamp - last[0] < period
-        self._sample_due[key] = (last[0] + period if on_time else stamp + period, tracked)
+        due = stamp + period
+        if last is not None and last[1] == tracked and 0 <= stamp - last[0] < period:
+            due = last[0] + period
+        self._sample_due[key] = (due, tracked)
 
     def _stamp_name(self, model: type[BaseModel]) -> str | None:
         name = self._stamp_names.get(model, "")

@@ -129,13 +129,13 @@ def test_a_foxglove_client_gets_the_server_channels_and_valid_messages(
             formation_entities: list[dict[str, Any]] = []
             start = time.monotonic()
             while time.monotonic() - start < 3.0:
-                message = ws.recv(timeout=10)
-                if isinstance(message, str):
+                raw = ws.recv(timeout=10)
+                if isinstance(raw, str):
                     continue
-                opcode, subscription, _stamp = struct.unpack_from("<BIQ", message)
+                opcode, subscription, _stamp = struct.unpack_from("<BIQ", raw)
                 assert opcode == MESSAGE_DATA
                 ident = by_subscription[subscription]
-                data = json.loads(message[13:])
+                data = json.loads(raw[13:])
                 validators[ident].validate(data)  # raises on a message off its schema
                 topic = channels[ident]["topic"]
                 got[topic] += 1
