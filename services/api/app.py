@@ -90,7 +90,7 @@ def create_app(fleet: Fleet, settings: ApiSettings, *, live: Live | None = None)
         store = Store(settings.db_path)
         commands = CommandService(fleet, the_live, store, metrics)
         formation_service = FormationService(fleet, store, the_live, commands, metrics)
-        formation_service.restore()
+        formation_service.restore(run=settings.run, keep=settings.keep_formations)
         drone_service = DroneService(
             fleet,
             the_live.keys,

@@ -102,6 +102,15 @@ class NoAssignmentError(NotFoundError):
         super().__init__(loc, f"drone '{drone}' has no formation assignment")
 
 
+class NoPreviousSetError(NotFoundError):
+    """A restore with no earlier set of formations kept."""
+
+    code = "no_previous_set"
+
+    def __init__(self) -> None:
+        super().__init__(("path",), "no earlier set of formations is kept: nothing to restore")
+
+
 # --- 422: the request itself is wrong -----------------------------------------------------
 
 

@@ -34,11 +34,14 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from itertools import combinations
 
+from pydantic import ValidationError
+
 from services.api.errors import (
     ApiError,
     ChainTooDeepError,
     CycleError,
     DuplicateDroneError,
+    InvalidFormationError,
     Loc,
     SelfMasterError,
     SlotTakenError,
@@ -49,6 +52,7 @@ from services.api.errors import (
 )
 from shared.fleet import Fleet
 from shared.models import FormationSpec
+from shared.models.formation import LENGTH_EPS_M
 
 Graph = Mapping[str, FormationSpec]
 Vec = tuple[float, float, float]
@@ -94,6 +98,28 @@ class Change:
     spec: FormationSpec | None
     drone_loc: Loc = ("path", "drone")
     spec_loc: Loc = ("body",)
+
+
+def with_fleet_spans(change: Change, rules: Rules) -> Change:
+    """``change`` with the master span it leaves out (Lp) taken from the master's
+    marker_span_m in the fleet file; Lq and L then default to it as the shape says.
+    A span the request gives is kept; so is a stored spec whole."""
+    spec = change.spec
+    if spec is None or "master_span_m" in spec.model_fields_set:
+        return change
+    master_span = rules.marker_spans_m.get(spec.master)
+    if master_span is None or abs(master_span - spec.master_span_m) <= LENGTH_EPS_M:
+        return change
+    data = {**spec.model_dump(include=spec.model_fields_set), "master_span_m": master_span}
+    try:
+        filled = FormationSpec.model_validate(data)
+    except ValidationError as err:
+        raise_all(
+            InvalidFormationError((*change.spec_loc, *e["loc"]), e["msg"])
+            for e in err.errors(include_url=False)
+        )
+        raise  # not reached: a ValidationError has at least one error
+    return Change(change.drone, filled, change.drone_loc, change.spec_loc)
 
 
 @dataclass(frozen=True)

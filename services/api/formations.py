@@ -22,6 +22,7 @@ from services.api import formation_graph as fg
 from services.api.commands import CommandService
 from services.api.errors import (
     NoAssignmentError,
+    NoPreviousSetError,
     NotConnectedError,
     UnavailableError,
     UnknownDroneError,
@@ -68,8 +69,26 @@ class FormationService:
 
     # -- reading -------------------------------------------------------------------------
 
-    def restore(self) -> list[FormationAssignment]:
-        """Load the stored assignments (at start-up); log any the fleet file no longer fits."""
+    def restore(self, *, run: str | None = None, keep: bool = False) -> list[FormationAssignment]:
+        """Load the assignments in force (at start-up); log any the fleet file no longer fits.
+
+        ``run`` is the id of the ``wingman up`` that started this process (None when
+        started on its own). A run the store has not seen is a fresh start: it begins
+        with no formation in force, the earlier set kept for :meth:`restore_previous`.
+        The same run (a restart inside a running graph), no run, or ``keep`` (``wingman
+        up --restore``) restores the set.
+        """
+        if run is not None and keep:
+            self._store.adopt_run(run)
+        elif run is not None and self._store.run() != run:
+            kept = self._store.start_run(run, actor="wingman up", at_ns=self._clock())
+            if kept:
+                log.info(
+                    "a new run: the previous run's %d formation(s) are not in force "
+                    "(`wingman formation restore` re-applies them): %s",
+                    len(kept),
+                    describe(kept),
+                )
         with self._lock:
             self._current = self._store.assignments()
             restored = list(self._current.values())
@@ -83,8 +102,25 @@ class FormationService:
                     drone,
                     spec.master,
                 )
-        log.info("restored %d assignment(s) from %s", len(restored), self._store.path)
+        if restored:
+            log.info(
+                "restored %d formation(s) from %s, in force: %s",
+                len(restored),
+                self._store.path,
+                describe(restored),
+            )
+        else:
+            log.info("no formation in force")
         return restored
+
+    def restore_previous(self, *, actor: str, dry_run: bool = False) -> FormationPlanOut:
+        """Re-apply the set that was in force when the current run started."""
+        previous = self._store.previous()
+        if not previous:
+            raise NoPreviousSetError()
+        return self.apply(
+            [fg.Change(a.drone, a.spec) for a in previous], actor=actor, dry_run=dry_run
+        )
 
     def current(self) -> list[FormationAssignment]:
         """Every assignment in force (safe from any thread)."""
@@ -125,7 +161,9 @@ class FormationService:
         dry_run: bool = False,
         replace: bool = False,
     ) -> FormationPlanOut:
-        """Check ``changes`` as a whole, then store and publish them, all or nothing."""
+        """Check ``changes`` as a whole, then store and publish them, all or nothing.
+        Spans a spec leaves out come from the fleet file (:func:`fg.with_fleet_spans`)."""
+        changes = [fg.with_fleet_spans(c, self.rules) for c in changes]
         with self._lock:
             specs = {d: a.spec for d, a in self._current.items()}
             plan = fg.plan(specs, changes, self.rules, replace=replace)
@@ -229,6 +267,14 @@ class FormationService:
                 ((d, a.spec) for d, a in after.items()), poses_of(self._live.state.snapshot())
             ),
         )
+
+
+def describe(assignments: Sequence[FormationAssignment]) -> str:
+    """'d2 -> d1 (square, left), d3 -> d2 (rectangle, right)'."""
+    return ", ".join(
+        f"{a.drone} -> {a.spec.master} ({a.spec.shape}, {a.spec.side})"
+        for a in sorted(assignments, key=lambda a: a.drone)
+    )
 
 
 def graph_out(assignments: dict[str, FormationAssignment], rules: fg.Rules) -> FormationGraph:

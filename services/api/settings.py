@@ -8,6 +8,7 @@ a token: with no token it must be bound to a loopback address.
 from __future__ import annotations
 
 import ipaddress
+import os
 import re
 import socket
 from pathlib import Path
@@ -18,6 +19,10 @@ from services.api.errors import ApiSettingsError
 from shared.fleet import ENV_API_TOKEN, ApiConfig
 
 MIN_TOKEN_LENGTH = 16
+#: set by ``wingman up`` for its services: the id of that run (see FormationService.restore)
+ENV_RUN = "WINGMAN_RUN"
+#: set by ``wingman up --restore``: the new run keeps the formations in force
+ENV_RESTORE = "WINGMAN_RESTORE_FORMATIONS"
 LOOPBACK_NAMES = {"localhost", "ip6-localhost"}
 
 
@@ -33,6 +38,13 @@ class ApiSettings(BaseModel):
     cors_origins: tuple[str, ...] = ()
     stream_rate_hz: float = Field(default=20.0, gt=0, le=1000)
     instance: str = "main"
+    run: str | None = Field(
+        default=None, description="the `wingman up` run this API belongs to (env WINGMAN_RUN)"
+    )
+    keep_formations: bool = Field(
+        default=False,
+        description="a new run keeps the formations in force (`wingman up --restore`)",
+    )
 
     @property
     def loopback(self) -> bool:
@@ -76,6 +88,8 @@ def load_settings(
         cors_origins=tuple(api.cors_origins),
         stream_rate_hz=api.stream_rate_hz,
         instance=instance or default_instance(),
+        run=os.environ.get(ENV_RUN) or None,
+        keep_formations=os.environ.get(ENV_RESTORE) == "1",
     )
     check(settings)
     return settings

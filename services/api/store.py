@@ -12,6 +12,8 @@ Tables:
   of each slave, as JSON;
 * ``revisions(drone, last)``: the last revision of each drone; a clear takes one
   too, and the counter outlives the assignment, so a revision never repeats;
+* ``meta``: the schema version, the ``run`` that the assignments in force belong to,
+  and the ``previous`` set (kept when a new run started; ``restore`` re-applies it);
 * ``audit(id, at_ns, actor, action, drone, old, new, batch)``: one row per change
   ('set', 'clear') and per command ('command'), ``old`` -> ``new`` as JSON.
 """
@@ -131,6 +133,48 @@ class Store:
             ).fetchall()
         return {drone: FormationAssignment.model_validate_json(text) for drone, text in rows}
 
+    def run(self) -> str | None:
+        """The id of the ``wingman up`` run that the assignments in force belong to."""
+        with self._lock:
+            row = self._conn.execute("SELECT value FROM meta WHERE key = 'run'").fetchone()
+        return row[0] if row else None
+
+    def adopt_run(self, run: str) -> None:
+        """Mark the assignments in force as the ones of ``run`` (a restart keeps them)."""
+        with self._transaction(f"adopt run {run}"):
+            self._set_meta("run", run)
+
+    def start_run(self, run: str, *, actor: str, at_ns: int) -> list[FormationAssignment]:
+        """A new run starts with no formation in force: the assignments in force are kept
+        as the previous set (see :meth:`previous`) and cleared, in one transaction.
+        Returns the set kept (empty when nothing was in force; the earlier set then stays)."""
+        kept = self.assignments()
+        with self._transaction(f"start run {run}"):
+            if kept:
+                self._set_meta(
+                    "previous", json.dumps([a.model_dump(mode="json") for a in kept.values()])
+                )
+            for drone, old in kept.items():
+                self._next_revision(drone)
+                self._conn.execute("DELETE FROM assignments WHERE drone = ?", (drone,))
+                self._audit(
+                    at_ns=at_ns,
+                    actor=actor,
+                    action="clear",
+                    drone=drone,
+                    old=old.model_dump(mode="json"),
+                    new=None,
+                    batch=f"run:{run}",
+                )
+            self._set_meta("run", run)
+        return list(kept.values())
+
+    def previous(self) -> list[FormationAssignment]:
+        """The set in force when the last new run started (what ``restore`` re-applies)."""
+        with self._lock:
+            row = self._conn.execute("SELECT value FROM meta WHERE key = 'previous'").fetchone()
+        return [FormationAssignment.model_validate(a) for a in json.loads(row[0])] if row else []
+
     def last_revisions(self) -> dict[str, int]:
         """The last revision given to each drone, cleared ones included."""
         with self._lock:
@@ -237,6 +281,13 @@ class Store:
             "SELECT assignment FROM assignments WHERE drone = ?", (drone,)
         ).fetchone()
         return FormationAssignment.model_validate_json(row[0]) if row else None
+
+    def _set_meta(self, key: str, value: str) -> None:
+        self._conn.execute(
+            "INSERT INTO meta (key, value) VALUES (?, ?) "
+            "ON CONFLICT (key) DO UPDATE SET value = excluded.value",
+            (key, value),
+        )
 
     def _next_revision(self, drone: str) -> int:
         row = self._conn.execute("SELECT last FROM revisions WHERE drone = ?", (drone,)).fetchone()

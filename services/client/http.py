@@ -110,6 +110,10 @@ class ApiClient:
     def post(self, path: str, body: Any = None) -> Any:
         return self.request("POST", path, body)
 
+    def post_query(self, path: str, **query: Any) -> Any:
+        """POST with no body, the options in the query."""
+        return self.request("POST", path, None, query or None)
+
     def delete(self, path: str) -> Any:
         return self.request("DELETE", path)
 

@@ -20,8 +20,10 @@ import os
 import signal
 import sys
 import time
+import uuid
 from pathlib import Path
 
+from services.api.settings import ENV_RESTORE, ENV_RUN
 from services.launcher.errors import LauncherError
 from services.launcher.expand import Plan
 from services.launcher.health import DEFAULT_CONNECT
@@ -62,6 +64,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
         default=5.0,
         metavar="SECONDS",
         help="time between SIGTERM and SIGKILL when stopping (default 5)",
+    )
+    parser.add_argument(
+        "--restore",
+        action="store_true",
+        help="keep the formations in force at the last stop (by default a run starts with "
+        "none in force; `wingman formation restore` re-applies them later)",
     )
     parser.add_argument("--log-dir", metavar="DIR", help="also keep one log file per service here")
     parser.add_argument("--no-color", action="store_true", help="no colours in the output")
@@ -183,12 +191,16 @@ async def _up(plan: Plan, args: argparse.Namespace, rundir: RunDir) -> int:
     async def land() -> None:
         await asyncio.to_thread(land_fleet, plan.api_url)
 
+    environ = child_environ()
+    environ[ENV_RUN] = f"{plan.project}-{uuid.uuid4().hex[:12]}"  # this run's formations
+    if args.restore:
+        environ[ENV_RESTORE] = "1"
     supervisor = Supervisor(
         plan,
         logs=logs,
         options=SupervisorOptions(
             grace=args.grace,
-            environ=child_environ(),
+            environ=environ,
             zenoh_connect=connect_endpoints(args, plan.fleet),
             before_stop=None if args.sim else land,
         ),

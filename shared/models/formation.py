@@ -126,14 +126,20 @@ class FormationSpec(Message):
                     f"got Lq={lq}, Lp={lp}",
                 )
             )
-        if self.shape == "trapezoid" and (
-            self.slave_span_m is None or abs(lq - lp) <= LENGTH_EPS_M
-        ):
+        if self.shape == "trapezoid" and self.slave_span_m is None:
+            problems.append(
+                (
+                    "slave_span_m",
+                    "a trapezoid needs slave_span_m (Lq) different from Lp"
+                    + (f" = {lp}" if "master_span_m" in self.model_fields_set else ""),
+                )
+            )
+        elif self.shape == "trapezoid" and abs(lq - lp) <= LENGTH_EPS_M:
             problems.append(
                 (
                     "slave_span_m",
                     f"a trapezoid needs slave_span_m different from master_span_m "
-                    f"(Lq != Lp), got Lq={self.slave_span_m}, Lp={lp}",
+                    f"(Lq != Lp), got Lq={lq}, Lp={lp}",
                 )
             )
         return problems

@@ -93,7 +93,10 @@ def test_the_cli_clients(tmp_path: Path, fleet_file: Path, zenoh_router: str) ->
             "formation", "set", "d2", "--master", "pointer", "--shape", "square", url=url
         )
         assert done.returncode == 0, done.stderr
-        assert "d2 follows pointer: square on the left, L=0.5 m (revision 1)" in done.stdout
+        assert (
+            "d2 follows pointer: square on the left, L=0.5 m, Lp=0.5 m, Lq=0.5 m (revision 1)"
+            in done.stdout
+        )
 
         done = wingman(
             "formation",
@@ -114,7 +117,7 @@ def test_the_cli_clients(tmp_path: Path, fleet_file: Path, zenoh_router: str) ->
 
         done = wingman("formation", "set", "d1", "--master", "d1", "--shape", "square", url=url)
         assert done.returncode == 1
-        assert "HTTP 422" in done.stderr and "body.master: drone 'd1' cannot be its own master" in (
+        assert "HTTP 422" in done.stderr and "--master: drone 'd1' cannot be its own master" in (
             done.stderr
         )
 

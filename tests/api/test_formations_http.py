@@ -336,12 +336,37 @@ def test_dry_run_reports_the_same_errors(api: Harness) -> None:
     assert problems(batch(api, items, dry_run=True), 422)
 
 
-def test_dry_run_warns_when_spans_differ_from_the_fleet_file(api: Harness) -> None:
+def test_spans_given_that_differ_from_the_fleet_file_are_warned_of(api: Harness) -> None:
+    spec = {
+        "master": "wall",
+        "shape": "trapezoid",
+        "distance_m": 2.0,
+        "master_span_m": 0.5,
+        "slave_span_m": 0.8,
+    }
+    for dry_run in (True, False):
+        plan = batch(api, [{"drone": "d1", "spec": spec}], dry_run=dry_run).json()
+        locs = {tuple(w["loc"]): w["msg"] for w in plan["warnings"]}
+        slave = locs[("body", 0, "spec", "slave_span_m")]
+        assert "differs from the marker_span_m 0.5 of 'd1'" in slave
+        assert "marker_span_m 1.0 of 'wall'" in locs[("body", 0, "spec", "master_span_m")]
+
+
+def test_a_master_span_left_out_is_the_masters_marker_span(api: Harness) -> None:
     spec = {"master": "wall", "shape": "trapezoid", "distance_m": 2.0, "slave_span_m": 0.8}
-    plan = batch(api, [{"drone": "d1", "spec": spec}], dry_run=True).json()
-    locs = {tuple(w["loc"]): w["msg"] for w in plan["warnings"]}
-    assert "differs from the marker_span_m 0.5 of 'd1'" in locs[("body", 0, "spec", "slave_span_m")]
-    assert "marker_span_m 1.0 of 'wall'" in locs[("body", 0, "spec", "master_span_m")]
+    plan = batch(api, [{"drone": "d1", "spec": spec}]).json()
+    assert plan["changes"][0]["assignment"]["spec"]["master_span_m"] == 1.0
+    assert [w["loc"][-1] for w in plan["warnings"]] == ["slave_span_m"]
+    # a square needs no numbers: L = Lq = Lp = the wall's 1.0 m
+    r = api.client.put(
+        "/api/v1/formations/d2", json={"master": "wall", "shape": "square", "side": "right"}
+    )
+    spec_out = r.json()["spec"]
+    assert (spec_out["distance_m"], spec_out["master_span_m"], spec_out["slave_span_m"]) == (
+        1.0,
+        1.0,
+        1.0,
+    )
 
 
 def test_concurrent_changes_cannot_make_a_cycle_together(api: Harness) -> None:

@@ -104,11 +104,13 @@ def api_process(
     port: int | None = None,
     extra: tuple[str, ...] = (),
     wait_ready: bool = True,
+    env: dict[str, str] | None = None,
 ) -> Iterator[ApiProcess]:
-    """A real ``wingman api`` on a free port, ready (Zenoh up) when the block starts."""
+    """A real ``wingman api`` on a free port, ready (Zenoh up) when the block starts;
+    ``env`` adds to its environment."""
     port = port or free_port()
     log = tmp_path / f"api-{port}.log"
-    env = {"WINGMAN_API_TOKEN": token} if token else {"WINGMAN_API_TOKEN": ""}
+    env = {"WINGMAN_API_TOKEN": token or "", **(env or {})}
     command = wingman_command(
         "api", "--config", str(fleet_file), "--port", str(port), "--instance", instance, *extra
     )

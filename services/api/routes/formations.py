@@ -45,6 +45,17 @@ def put_formations(
     return formations.apply(changes, actor=actor, dry_run=dry_run, replace=replace)
 
 
+@router.post(
+    "/restore", response_model=FormationPlanOut, responses=responses(401, 404, 409, 422, 503)
+)
+def restore_formations(
+    formations: Formations, actor: Actor, dry_run: DryRun = False
+) -> FormationPlanOut:
+    """Re-apply the formations that were in force when this run of `wingman up` started
+    (a fresh run starts with none in force)."""
+    return formations.restore_previous(actor=actor, dry_run=dry_run)
+
+
 @router.get("/{drone}", response_model=FormationAssignment, responses=responses(404, 422))
 def get_formation(drone: DroneId, formations: Formations) -> FormationAssignment:
     """The drone's assignment."""

@@ -1,0 +1,133 @@
+"""Issue 15, through a real ``wingman api`` and the ``wingman`` CLI as a user runs them:
+a new run of ``wingman up`` flies no old formation, spans come from the fleet file, a
+command nothing would fly fails, and ``formation clear --all`` clears every drone."""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import pytest
+import yaml
+
+from tests.support.api import api_process, fleet_data, http
+from tests.support.procs import ROOT, env_for_child, wingman_command
+
+pytestmark = pytest.mark.integration
+
+
+@pytest.fixture
+def fleet_file(tmp_path: Path, zenoh_router: str) -> Path:
+    data = fleet_data(connect=zenoh_router, db_path=tmp_path / "api.sqlite3")
+    for drone in data["drones"]:
+        drone["marker_span_m"] = 1.0
+    data["drones"][3]["marker_span_m"] = 0.6
+    path = tmp_path / "fleet.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def cli(base: str, *argv: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        wingman_command(*argv),
+        env=env_for_child({"WINGMAN_API_URL": base, "WINGMAN_API_TOKEN": ""}),
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+
+
+def in_force(base: str) -> dict[str, str]:
+    graph = http("GET", base + "/api/v1/formations")[1]
+    return {d: a["spec"]["master"] for d, a in graph["assignments"].items()}
+
+
+CHAIN = {"d2": "d1", "d3": "d2"}
+
+
+def test_a_new_run_starts_with_no_formation_and_restore_brings_it_back(
+    tmp_path: Path, fleet_file: Path
+) -> None:
+    run1 = {"WINGMAN_RUN": "lab-1"}
+    with api_process(tmp_path, fleet_file, token=None, env=run1) as api:
+        for drone, master in CHAIN.items():
+            out = cli(api.base, "formation", "set", drone, "--master", master, "--shape", "square")
+            assert out.returncode == 0, out.stderr
+    # the launcher restarts the API inside the same run: what was in force stays in force
+    with api_process(tmp_path, fleet_file, token=None, env=run1) as api:
+        assert in_force(api.base) == CHAIN
+    # the next day's `wingman up`: nothing in force, and the log says what was kept
+    with api_process(tmp_path, fleet_file, token=None, env={"WINGMAN_RUN": "lab-2"}) as api:
+        assert in_force(api.base) == {}
+        log = api.log.read_text()
+        assert "previous run's 2 formation(s) are not in force" in log, log
+        assert "d2 -> d1 (square, left), d3 -> d2 (square, left)" in log, log
+        assert "no formation in force" in log, log
+        out = cli(api.base, "formation", "restore")
+        assert out.returncode == 0, out.stderr
+        assert in_force(api.base) == CHAIN
+    # started on its own (no run): restores what was in force, as before
+    with api_process(tmp_path, fleet_file, token=None) as api:
+        assert in_force(api.base) == CHAIN
+        assert "restored 2 formation(s)" in api.log.read_text()
+    # `wingman up --restore`: a new run that keeps them
+    keep = {"WINGMAN_RUN": "lab-3", "WINGMAN_RESTORE_FORMATIONS": "1"}
+    with api_process(tmp_path, fleet_file, token=None, env=keep) as api:
+        assert in_force(api.base) == CHAIN
+
+
+def test_spans_come_from_the_fleet_file_and_warnings_show_on_every_set(
+    tmp_path: Path, fleet_file: Path
+) -> None:
+    with api_process(tmp_path, fleet_file, token=None) as api:
+        out = cli(api.base, "formation", "set", "d2", "--master", "d1", "--shape", "square")
+        assert out.returncode == 0, out.stderr
+        assert "L=1.0 m, Lp=1.0 m, Lq=1.0 m" in out.stdout, out.stdout
+        assert "warning" not in out.stdout
+        spec = http("GET", api.base + "/api/v1/formations/d2")[1]["spec"]
+        assert (spec["distance_m"], spec["master_span_m"], spec["slave_span_m"]) == (1, 1, 1)
+        # a span given is kept, and the warning that applies is printed on a real set
+        out = cli(
+            api.base, "formation", "set", "d3", "--master", "d2", "--shape", "square",
+            "--master-span", "0.5",
+        )  # fmt: skip
+        assert out.returncode == 0, out.stderr
+        assert "master_span_m 0.5 differs from the marker_span_m 1.0 of 'd2'" in out.stdout
+        # a trapezoid names its Lq; its Lp is still the master's
+        out = cli(
+            api.base, "formation", "set", "d4", "--master", "d1", "--shape", "trapezoid",
+            "--distance", "1.5", "--side", "right", "--slave-span", "0.6",
+        )  # fmt: skip
+        assert out.returncode == 0, out.stderr
+        assert "Lp=1.0 m, Lq=0.6 m" in out.stdout, out.stdout
+        # an error names the option, in the CLI's words
+        out = cli(
+            api.base, "formation", "set", "d4", "--master", "d1", "--shape", "trapezoid",
+            "--distance", "1.5",
+        )  # fmt: skip
+        assert out.returncode == 1
+        assert (
+            "--slave-span: a trapezoid needs --slave-span (Lq) different from Lp\n" in out.stderr
+        ), out.stderr
+        # the same over HTTP, as a script would
+        status, body = http(
+            "PUT", api.base + "/api/v1/formations/d2", {"master": "d1", "shape": "square"}
+        )
+        assert status == 200 and body["spec"]["master_span_m"] == 1.0
+
+        out = cli(api.base, "formation", "clear", "--all")
+        assert out.returncode == 0, out.stderr
+        assert "formations cleared: d2, d3, d4" in out.stdout, out.stdout
+        assert in_force(api.base) == {}
+
+
+def test_a_command_with_no_gateway_fails_with_the_reason(tmp_path: Path, fleet_file: Path) -> None:
+    with api_process(tmp_path, fleet_file, token=None) as api:
+        out = cli(api.base, "takeoff", "d1", "d2")
+        assert out.returncode == 1
+        assert "the gateway of d1 is not running" in out.stderr, out.stderr
+        assert "the gateway of d2 is not running" in out.stderr, out.stderr
+        assert "sent (seq" not in out.stdout
+        out = cli(api.base, "land", "--all")
+        assert out.returncode == 1 and "gateway of d3 is not running" in out.stderr
