@@ -1,7 +1,9 @@
 """A small HTTP client of the Wingman API (standard library only).
 
-Every client role accepts ``--url`` (env ``WINGMAN_API_URL``, default
-http://127.0.0.1:8000) and ``--token`` (env ``WINGMAN_API_TOKEN``).
+Every client role accepts ``--url`` and ``--config`` (the fleet file) and
+``--token`` (env ``WINGMAN_API_TOKEN``). The API is found at, in order: ``--url``,
+``$WINGMAN_API_URL``, the ``api`` host and port of the fleet file that ``--config``
+or ``$WINGMAN_FLEET`` names, then http://127.0.0.1:8000.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import urllib.request
 from typing import Any
 
 from shared.errors import WingmanError
-from shared.fleet import ENV_API_TOKEN
+from shared.fleet import ENV_API_TOKEN, ENV_FLEET, add_fleet_argument, load_fleet
 
 ENV_API_URL = "WINGMAN_API_URL"
 DEFAULT_URL = "http://127.0.0.1:8000"
@@ -46,7 +48,11 @@ class ApiUnreachableError(WingmanError):
 
     def __init__(self, url: str, reason: object) -> None:
         self.url = url
-        super().__init__(f"cannot reach the Wingman API at {url}: {reason}")
+        super().__init__(
+            f"cannot reach the Wingman API at {url}: {reason} (is it running? The URL comes "
+            f"from --url, else ${ENV_API_URL}, else the fleet file's api.host and api.port "
+            f"(--config or ${ENV_FLEET}), else {DEFAULT_URL})"
+        )
 
 
 class ApiClient:
@@ -130,9 +136,11 @@ def add_client_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("api")
     group.add_argument(
         "--url",
-        default=os.environ.get(ENV_API_URL, DEFAULT_URL),
-        help=f"the API's base URL (env {ENV_API_URL}; default {DEFAULT_URL})",
+        default=None,
+        help=f"the API's base URL (env {ENV_API_URL}; default: the fleet file's api host "
+        f"and port if --config or {ENV_FLEET} names one, else {DEFAULT_URL})",
     )
+    add_fleet_argument(group)
     group.add_argument(
         "--token",
         default=os.environ.get(ENV_API_TOKEN),
@@ -148,4 +156,23 @@ def client_from(args: argparse.Namespace) -> ApiClient:
     except (KeyError, OSError):
         user = "unknown"
     actor = "cli:" + "".join(c if c.isalnum() or c in "_.-" else "-" for c in user)[:60]
-    return ApiClient(args.url, args.token, actor=actor, timeout_s=args.timeout)
+    try:
+        url = api_url(args)
+    except WingmanError as err:  # a fleet file that does not load: say so, exit 1
+        raise SystemExit(f"wingman {args.role}: {err}") from None
+    return ApiClient(url, args.token, actor=actor, timeout_s=args.timeout)
+
+
+def api_url(args: argparse.Namespace) -> str:
+    """``--url``, else ``$WINGMAN_API_URL``, else the fleet file's api host and port
+    (``--config``, else ``$WINGMAN_FLEET``), else the default."""
+    if args.url:
+        return str(args.url)
+    if os.environ.get(ENV_API_URL):
+        return os.environ[ENV_API_URL]
+    fleet_file = args.config or os.environ.get(ENV_FLEET)
+    if fleet_file:
+        api = load_fleet(fleet_file).api
+        host = "127.0.0.1" if api.host in ("0.0.0.0", "::", "") else api.host
+        return f"http://{host}:{api.port}"
+    return DEFAULT_URL

@@ -74,7 +74,13 @@ def add_selection_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help="where services run and relative paths start (default: the compose file's)",
     )
-    parser.add_argument("--fleet", metavar="FILE", help=f"fleet file, ${{fleet}} (env {ENV_FLEET})")
+    parser.add_argument(
+        "--fleet",
+        "--config",
+        dest="fleet",
+        metavar="FILE",
+        help=f"fleet file, ${{fleet}} (env {ENV_FLEET})",
+    )
     parser.add_argument(
         "--drones",
         metavar="IDS",

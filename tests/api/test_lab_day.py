@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 from tests.support.api import api_process, fleet_data, http
-from tests.support.procs import ROOT, env_for_child, wingman_command
+from tests.support.procs import ROOT, env_for_child, free_port, wingman_command
 
 pytestmark = pytest.mark.integration
 
@@ -131,3 +131,39 @@ def test_a_command_with_no_gateway_fails_with_the_reason(tmp_path: Path, fleet_f
         assert "sent (seq" not in out.stdout
         out = cli(api.base, "land", "--all")
         assert out.returncode == 1 and "gateway of d3 is not running" in out.stderr
+
+
+def test_clients_find_the_api_from_the_fleet_file(tmp_path: Path, fleet_file: Path) -> None:
+    def status(*argv: str, **env: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            wingman_command("status", *argv),
+            env=env_for_child({"WINGMAN_API_URL": "", "WINGMAN_FLEET": "", **env}),
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+
+    port = free_port()
+    data = yaml.safe_load(fleet_file.read_text())
+    data["api"]["port"] = port
+    fleet_file.write_text(yaml.safe_dump(data))
+    with api_process(tmp_path, fleet_file, token=None, port=port) as api:
+        assert status("--config", str(fleet_file)).returncode == 0
+        assert status(WINGMAN_FLEET=str(fleet_file)).returncode == 0
+        assert status("--url", api.base, "--config", "/nonexistent.yaml").returncode == 0
+        refused = status(WINGMAN_API_URL=f"http://127.0.0.1:{free_port()}")  # nothing there
+        assert refused.returncode == 1
+        for option in ("--url", "$WINGMAN_API_URL", "--config", "$WINGMAN_FLEET"):
+            assert option in refused.stderr, refused.stderr
+    # `wingman up` takes --config too
+    up = subprocess.run(
+        wingman_command("up", "--config", str(fleet_file), "--sim", "--dry-run"),
+        env=env_for_child({"WINGMAN_STATE_DIR": str(tmp_path / "state")}),
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert up.returncode == 0, up.stderr
+    assert str(fleet_file) in up.stdout
