@@ -28,8 +28,18 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def exited(pid: int) -> bool:
+    """Whether ``pid`` is gone (or a zombie: it has exited, its parent has not reaped it)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[-1].split()[0] in ("Z", "X")
+    except OSError:
+        return True
+
+
 def stop(rundir: RunDir, timeout: float, poll: float = 0.05) -> bool:
-    """SIGTERM the project's launcher and wait until it has released its lock.
+    """SIGTERM the project's launcher and wait until it has released its lock and it and
+    every service process it last recorded have exited.
 
     False if nothing was running; LauncherError if it did not end in time.
     """
@@ -41,8 +51,9 @@ def stop(rundir: RunDir, timeout: float, poll: float = 0.05) -> bool:
         raise LauncherError(f"the run state of '{rundir.project}' names no launcher pid")
     with contextlib.suppress(ProcessLookupError):  # if it ended meanwhile, the lock is free
         os.kill(pid, signal.SIGTERM)
+    pids = [pid, *(s.pid for s in state.services.values() if s.pid)] if state else [pid]
     deadline = time.monotonic() + timeout
-    while rundir.running():
+    while rundir.running() or not all(exited(p) for p in pids):
         if time.monotonic() > deadline:
             raise LauncherError(
                 f"launcher pid {pid} is still stopping after {timeout:g} s (see `wingman ps`)"

@@ -211,7 +211,11 @@ def test_down_logs_and_a_second_up(work: Path) -> None:
         )
         assert second.returncode == 1 and "already up" in second.stderr
 
+        chatty = read_pid(work / "chatty.pid")
+        assert chatty is not None
         assert cmd_down.run(ns(work, project_name="chatty", timeout=20.0)) == 0
+        # `down` returned: the launcher and its service have exited already
+        assert cmd_down.exited(launcher.pid) and cmd_down.exited(chatty)
         assert launcher.wait(timeout=5) == 0
         # `logs -f` ends by itself once the launcher is gone.
         assert follower.wait(timeout=10) == 0
