@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import sys
 from pathlib import Path
 
@@ -64,8 +65,12 @@ def run(args: argparse.Namespace) -> int:
         log_level=logging.getLevelName(logging.getLogger().getEffectiveLevel()).lower(),
         lifespan="on",
         access_log=False,
-        ws="websockets",
+        ws="websockets-sansio",  # the legacy "websockets" one warns it is deprecated
     )
     server = uvicorn.Server(config)
+    # uvicorn raises the stop signal again once it has shut down gracefully; let that
+    # end here, so that a stop by SIGTERM or Ctrl-C is a clean exit (0), as every service's
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: None)
     server.run()
     return 0 if server.started else 1

@@ -4,14 +4,15 @@ command nothing would fly fails, and ``formation clear --all`` clears every dron
 
 from __future__ import annotations
 
+import signal
 import subprocess
 from pathlib import Path
 
 import pytest
 import yaml
 
-from tests.support.api import api_process, fleet_data, http
-from tests.support.procs import ROOT, env_for_child, free_port, wingman_command
+from tests.support.api import api_process, fleet_data, http, ready
+from tests.support.procs import ROOT, env_for_child, free_port, wait_for, wingman_command
 
 pytestmark = pytest.mark.integration
 
@@ -167,3 +168,29 @@ def test_clients_find_the_api_from_the_fleet_file(tmp_path: Path, fleet_file: Pa
     )
     assert up.returncode == 0, up.stderr
     assert str(fleet_file) in up.stdout
+
+
+def test_the_api_stops_cleanly_on_sigterm_and_warns_of_nothing(
+    tmp_path: Path, fleet_file: Path
+) -> None:
+    port = free_port()
+    log = tmp_path / "api.log"
+    with open(log, "wb") as out:
+        proc = subprocess.Popen(
+            wingman_command("api", "--config", str(fleet_file), "--port", str(port)),
+            env=env_for_child({"WINGMAN_API_TOKEN": "", "PYTHONWARNINGS": "default"}),
+            cwd=ROOT,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+        )
+        try:
+            base = f"http://127.0.0.1:{port}"
+            wait_for(lambda: ready(base) or proc.poll() is not None, timeout=30, what="ready")
+            proc.send_signal(signal.SIGTERM)
+            assert proc.wait(timeout=20) == 0, log.read_text()
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    text = log.read_text()
+    assert "Warning" not in text and "Traceback" not in text, text
