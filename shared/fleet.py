@@ -454,7 +454,7 @@ def load_fleet(path: str | Path | None = None) -> Fleet:
     return load_model(Fleet, fleet_path(path))
 
 
-def add_fleet_argument(parser: argparse.ArgumentParser) -> None:
+def add_fleet_argument(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
     """``--config FILE``, the fleet file every service accepts."""
     parser.add_argument(
         "--config",
