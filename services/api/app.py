@@ -143,6 +143,7 @@ def create_app(fleet: Fleet, settings: ApiSettings, *, live: Live | None = None)
         routes.audit,
         routes.stream,
         routes.goals,
+        routes.mocap,
     ):
         v1.include_router(module.router)
     app.include_router(v1)

@@ -111,6 +111,15 @@ class NoPreviousSetError(NotFoundError):
         super().__init__(("path",), "no earlier set of formations is kept: nothing to restore")
 
 
+class NoMocapStatusError(NotFoundError):
+    """No MocapStatus heard yet."""
+
+    code = "no_mocap_status"
+
+    def __init__(self) -> None:
+        super().__init__(("path",), "no mocap status heard yet: is `wingman mocap` running?")
+
+
 # --- 422: the request itself is wrong -----------------------------------------------------
 
 

@@ -43,6 +43,7 @@ from shared.models import (
     FormationAssignment,
     FormationStatus,
     MocapFrame,
+    MocapStatus,
     Telemetry,
 )
 
@@ -76,6 +77,8 @@ class Snapshot:
     alive: dict[str, int]
     #: drone -> FlightCommands heard on its command key in the last second
     command_rates: dict[str, float] = field(default_factory=dict)
+    #: mocap ingestion's latest status, if any
+    mocap: Seen[MocapStatus] | None = None
 
 
 class LiveState:
@@ -91,6 +94,7 @@ class LiveState:
         self._commands: dict[str, deque[int]] = {}
         #: body -> when a MocapFrame last carried it (monotonic ns)
         self._framed: dict[str, int] = {}
+        self._mocap: Seen[MocapStatus] | None = None
 
     def on_pose(self, pose: BodyPose) -> None:
         with self._lock:
@@ -110,6 +114,10 @@ class LiveState:
         with self._lock:
             framed = self._framed.get(body)
             return framed is not None and self._clock() - framed < _FRAMED_NS
+
+    def on_mocap_status(self, status: MocapStatus) -> None:
+        with self._lock:
+            self._mocap = Seen(status, self._clock())
 
     def on_telemetry(self, telemetry: Telemetry) -> None:
         with self._lock:
@@ -151,6 +159,7 @@ class LiveState:
                 command_rates={
                     d: len(heard) * 1e9 / _RATE_WINDOW_NS for d, heard in self._commands.items()
                 },
+                mocap=self._mocap,
             )
 
 
@@ -328,6 +337,7 @@ class ZenohLive:
         )
         bus.subscribe(keys.telemetry("*"), Telemetry, self.state.on_telemetry)
         bus.subscribe(keys.formation_status("*"), FormationStatus, self.state.on_status)
+        bus.subscribe(keys.mocap_status(), MocapStatus, self.state.on_mocap_status)
 
         def on_command(key: str, _payload: bytes) -> None:
             drone = keys.subject(key, "drones")

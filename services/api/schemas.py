@@ -13,6 +13,7 @@ from shared.models import (
     FormationAssignment,
     FormationSpec,
     FormationStatus,
+    MocapStatus,
     Side,
     Telemetry,
 )
@@ -130,6 +131,11 @@ class PoseSeen(Out):
 
 class TelemetrySeen(Out):
     message: Telemetry
+    age_s: float = Field(ge=0, description="s since this API received it")
+
+
+class MocapSeen(Out):
+    message: MocapStatus
     age_s: float = Field(ge=0, description="s since this API received it")
 
 

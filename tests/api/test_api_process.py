@@ -10,7 +10,7 @@ from typing import Any
 import pytest
 
 from shared.bus import Bus, ZenohOptions
-from shared.models import FormationAssignment
+from shared.models import FormationAssignment, FormationStatus, MocapStatus
 from tests.support.api import TOKEN, api_process, gateways_alive, http, write_fleet
 from tests.support.procs import ROOT, env_for_child, wait_for, wingman_command
 
@@ -234,3 +234,36 @@ def test_the_stream_over_a_real_websocket(
 
         got = wait_for(frame, what="a frame from the real server")
     assert got["type"] == "frame" and got["poses"][0]["body"] == "d1"
+
+
+def test_status_shows_each_controller_s_rate_and_the_mocap_line(
+    tmp_path: Path, fleet_file: Path, zenoh_router: str
+) -> None:
+    """A controller that falls behind says so in ``wingman status``, and so does ingestion
+    that drops frames (its MocapStatus, through GET /api/v1/mocap)."""
+    with (
+        api_process(tmp_path, fleet_file) as api,
+        Bus(ZenohOptions(connect=(zenoh_router,))) as bus,
+    ):
+        done = wingman("status", url=api.base)
+        assert done.returncode == 0, done.stderr
+        assert "mocap: no status heard" in done.stdout
+        status = FormationStatus(
+            drone="d1", stamp_ns=1, revision=1, state="tracking", command_rate_hz=21.5,
+            lagging=True,
+        )  # fmt: skip
+        mocap = MocapStatus(
+            stamp_ns=1, source="optitrack", connected=True, frames=1200, rate_hz=96.5,
+            jitter_ms=2.0, dropped_frames=340, nonfinite=0, jumps=0, tracked=["d1", "pointer"],
+        )  # fmt: skip
+
+        def shown() -> str | None:
+            bus.put(bus.keys.formation_status("d1"), status)
+            bus.put(bus.keys.mocap_status(), mocap)
+            out = wingman("status", url=api.base).stdout
+            return out if "BEHIND" in out and "96.5 Hz" in out else None
+
+        out = wait_for(shown, timeout=20, interval=0.2, what="the rate and the mocap line")
+        (d1,) = [line for line in out.splitlines() if line.startswith("d1 ")]
+        assert "21.5 BEHIND" in d1
+        assert "mocap: optitrack connected, 96.5 Hz, 340 frames dropped since start" in out
