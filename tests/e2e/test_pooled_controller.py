@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
 import threading
 import time
 from collections.abc import Iterator
@@ -20,8 +19,8 @@ from shared.bus import Bus, ZenohOptions
 from shared.fleet import Fleet
 from shared.models import FormationSpec, Side
 from shared.models.sim_events import SimEvent
-from tests.support.fleets import isolated_fleet, ps
-from tests.support.procs import ROOT, env_for_child, wait_for, wingman_command
+from tests.support.fleets import ps, up_sim
+from tests.support.procs import wait_for
 
 pytestmark = pytest.mark.integration
 
@@ -40,6 +39,12 @@ class Events:
         with self.lock:
             self.seen.append(event)
 
+    def moving(self, body: str, since_ns: int) -> bool:
+        """Whether ``body``'s latest PCMD since ``since_ns`` is a move."""
+        with self.lock:
+            mine = [e for e in self.seen if e.body == body and e.stamp_ns > since_ns]
+        return bool(mine) and mine[-1].kind == "pcmd_move"
+
     def first(self, body: str, kind: str, since_ns: int) -> SimEvent | None:
         with self.lock:
             return next(
@@ -54,27 +59,8 @@ class Events:
 
 @pytest.fixture
 def pooled(tmp_path: Path) -> Iterator[tuple[Fleet, dict[str, str]]]:
-    fleet_file, fleet = isolated_fleet(tmp_path)
-    env = env_for_child({"WINGMAN_STATE_DIR": str(tmp_path / "state")})
-    (tmp_path / "project").mkdir()
-    log = open(tmp_path / "up.log", "wb")  # noqa: SIM115
-    up = subprocess.Popen(
-        wingman_command(
-            "up", "--sim", "--no-record", "--fleet", str(fleet_file), "--no-color",
-            "--drones-per-process", "2", "--project-directory", str(tmp_path / "project"),
-        ),
-        env=env, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
-    )  # fmt: skip
-    try:
+    with up_sim(tmp_path, "--no-record", "--drones-per-process", "2") as (fleet, env, _up):
         yield fleet, env
-    finally:
-        up.send_signal(signal.SIGTERM)
-        try:
-            up.wait(60)
-        except subprocess.TimeoutExpired:
-            up.kill()
-            up.wait()
-        log.close()
 
 
 def test_a_killed_pooled_controller_takes_only_its_drones_down_and_comes_back(
@@ -109,13 +95,12 @@ def test_a_killed_pooled_controller_takes_only_its_drones_down_and_comes_back(
         # A new formation: both move, and the process dies while they do.
         before = ps(env)["services"]["controller-g1"]
         since = fly(4.0)
-        for d in ("d1", "d2"):
-            wait_for(
-                lambda d=d: events.first(d, "pcmd_move", since),  # type: ignore[misc]  # mypy: a lambda with a default
-                20,
-                interval=0.01,
-                what=f"{d} moving",
-            )
+        wait_for(
+            lambda: events.moving("d1", since) and events.moving("d2", since),
+            20,
+            interval=0.005,
+            what="d1 and d2 both moving",
+        )
         killed_ns = time.time_ns()
         os.kill(before["pid"], signal.SIGKILL)
         hovers = {

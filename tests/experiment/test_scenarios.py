@@ -24,6 +24,7 @@ from services.experiment.scenarios import (
     Scenario,
     scenario,
 )
+from services.launcher.expand import drone_groups, group_name
 from services.launcher.project import add_selection_arguments, load_plan
 from services.report.metrics import Metrics
 from services.report.summary import SlaveReport
@@ -236,9 +237,20 @@ def test_a_runs_files_expand_through_the_launcher(tmp_path: Path) -> None:
     args = parser.parse_args(["--sim", "-f", str(compose_file)])
     _, plan = load_plan(args)
     assert plan.project == "exp-test-p" and plan.prefix == ENDPOINTS.prefix
+    # Five drones: `auto` groups them by this machine's cores (two processes a role here).
+    drones = [f"d{k}" for k in range(1, 6)]
+    groups = drone_groups(drones, "auto")
     expected = {"router", "sim", "mocap", "api", "record"}
-    expected |= {f"{kind}-d{k}" for kind in ("gateway", "controller") for k in range(1, 6)}
+    expected |= {
+        group_name(f"{kind}-${{drone}}", g, i)
+        for kind in ("gateway", "controller")
+        for i, g in enumerate(groups)
+    }
     assert set(plan.services) == expected
+    held = [
+        d for s in plan.services.values() if s.template == "controller-${drone}" for d in s.drones
+    ]
+    assert held == drones
     sim = plan.services["sim"].argv
     assert "--live" in sim and str(ENDPOINTS.natnet_data_port) in sim
     assert plan.services["record"].argv[-2:] == ("-o", "run.mcap")

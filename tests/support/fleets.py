@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import signal
 import socket
 import subprocess
 from collections.abc import Iterator
@@ -43,11 +44,14 @@ def isolated_fleet(tmp_path: Path, source: Path = DEFAULT_FLEET_PATH) -> tuple[P
 
 
 @contextlib.contextmanager
-def up_sim(tmp_path: Path) -> Iterator[tuple[Fleet, dict[str, str], subprocess.Popen[bytes]]]:
-    """``wingman up --sim`` on an :func:`isolated_fleet` in ``tmp_path`` (its log in
-    ``tmp_path/up.log``): the fleet, the environment of its ``wingman`` commands, and the
-    launcher's process, killed at the end if it still runs."""
-    fleet_file, fleet = isolated_fleet(tmp_path)
+def up_sim(
+    tmp_path: Path, *options: str, source: Path = DEFAULT_FLEET_PATH
+) -> Iterator[tuple[Fleet, dict[str, str], subprocess.Popen[bytes]]]:
+    """``wingman up --sim [OPTIONS]`` on an :func:`isolated_fleet` of ``source`` in
+    ``tmp_path`` (its log in ``tmp_path/up.log``): the fleet, the environment of its
+    ``wingman`` commands, and the launcher's process, stopped at the end (SIGTERM, then
+    SIGKILL after 60 s) if it still runs."""
+    fleet_file, fleet = isolated_fleet(tmp_path, source)
     project = tmp_path / "project"
     project.mkdir()
     env = env_for_child({"WINGMAN_STATE_DIR": str(tmp_path / "state")})
@@ -61,6 +65,7 @@ def up_sim(tmp_path: Path) -> Iterator[tuple[Fleet, dict[str, str], subprocess.P
             "--no-color",
             "--project-directory",
             str(project),
+            *options,
         ),
         env=env,
         cwd=ROOT,
@@ -71,8 +76,12 @@ def up_sim(tmp_path: Path) -> Iterator[tuple[Fleet, dict[str, str], subprocess.P
         yield fleet, env, up
     finally:
         if up.poll() is None:
-            up.kill()
-            up.wait()
+            up.send_signal(signal.SIGTERM)
+            try:
+                up.wait(60)
+            except subprocess.TimeoutExpired:
+                up.kill()
+                up.wait()
         log.close()
 
 
