@@ -59,6 +59,18 @@ from shared.host import free_port, loopback_block  # noqa: E402
 from shared.models import FlightCommand, FormationStatus, MocapStatus  # noqa: E402
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
+PROSE = """One `wingman up --sim --fleet F` per N with the default compose file (router, sim, \
+mocap, the API, the recorder, Foxglove live, and the per-drone services grouped `auto`: one \
+process per drone up to 4 drones, else about one per core), 30 Hz control, the fleet from \
+`wingman fleet new --drones N` (two chains behind the pointer, each drone starting under its \
+goal), every drone taken off and the whole batch assigned through the API; then the window \
+observed from a Zenoh client and the API. The machine line is taken before the first N; the \
+graph itself is the load after.
+
+"Dropped" is ingestion's estimate from frame-to-frame gaps past 1.5 periods, so a late frame \
+counts even when none was lost.
+
+"""
 FAILSAFE = {"failsafe_hover", "landing"}
 
 
@@ -413,6 +425,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--write", action="store_true", help="write docs/benchmarks.md")
     args = parser.parse_args(argv)
     sizes = [int(n) for n in args.drones.split(",")]
+    start = machine()
     rows: list[Row] = []
     for rate in [float(r) for r in args.mocap_rate.split(",")]:
         queue = list(sizes)
@@ -431,7 +444,7 @@ def main(argv: list[str] | None = None) -> int:
     print(text)
     if args.write:
         command = "python -m bench.scale " + " ".join(argv if argv is not None else sys.argv[1:])
-        write_section("## Fleet scale", command.strip(), machine(), text)
+        write_section("## Fleet scale", command.strip(), f"at the start: {start}", PROSE + text)
     return 0
 
 

@@ -36,9 +36,9 @@ class PoseBoard:
         self.latest_frame: int | None = None
         #: the bodies of the latest frame
         self.frame_bodies: frozenset[str] = frozenset()
-        self._names: list[str] = []
-        self._positions: FloatArray = np.zeros((0, 3))
-        self._received: npt.NDArray[np.int64] = np.zeros(0, dtype=np.int64)
+        #: (names, positions, arrivals) of the tracked bodies, built on the first
+        #: neighbour query after a frame (commands go out on a quarter of the frames)
+        self._index: tuple[list[str], FloatArray, npt.NDArray[np.int64]] | None = None
         self._lock = threading.Lock()
 
     def update(self, frame: MocapFrame, now_ns: int) -> None:
@@ -48,15 +48,21 @@ class PoseBoard:
             poses[pose.body] = (pose, now_ns)
         self.latest_frame = frame.frame_seq
         self.frame_bodies = frozenset(pose.body for pose in frame.bodies)
-        tracked = [(name, p, t) for name, (p, t) in poses.items() if p.tracked]
         with self._lock:
-            self._names = [name for name, _, _ in tracked]
-            self._positions = (
-                np.array([p.position for _, p, _ in tracked], dtype=np.float64)
-                if tracked
-                else np.zeros((0, 3))
-            )
-            self._received = np.array([t for _, _, t in tracked], dtype=np.int64)
+            self._index = None
+
+    def _tracked(self) -> tuple[list[str], FloatArray, npt.NDArray[np.int64]]:
+        with self._lock:
+            if self._index is None:
+                tracked = [(name, p, t) for name, (p, t) in self.poses.items() if p.tracked]
+                positions = (
+                    np.array([p.position for _, p, _ in tracked], dtype=np.float64)
+                    if tracked
+                    else np.zeros((0, 3))
+                )
+                received = np.array([t for _, _, t in tracked], dtype=np.int64)
+                self._index = ([name for name, _, _ in tracked], positions, received)
+            return self._index
 
     def get(self, body: str) -> tuple[BodyPose, int] | None:
         """The body's latest pose and its arrival, or None."""
@@ -67,8 +73,7 @@ class PoseBoard:
     ) -> list[tuple[str, tuple[float, float, float]]]:
         """(name, position m world) of each tracked body other than ``exclude`` whose
         pose is fresh and lies within ``radius_m`` of ``position`` (m, world)."""
-        with self._lock:
-            names, positions, received = self._names, self._positions, self._received
+        names, positions, received = self._tracked()
         if not names:
             return []
         offsets = positions - np.asarray(tuple(position), dtype=np.float64)

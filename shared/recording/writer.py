@@ -338,7 +338,6 @@ class FlightRecorder:
             return True
         if not _valid_time(stamp):
             return True
-        assert isinstance(stamp, int)
         period = self._sample_period_ns
         return not (last[0] - period <= stamp < last[0] - period // 10)
 
@@ -346,7 +345,6 @@ class FlightRecorder:
         """A payload validated: the key's next sample is due one period on."""
         if not _valid_time(stamp):
             return
-        assert isinstance(stamp, int)
         tracked = message.tracked if isinstance(message, BodyPose) else None
         last = self._sample_due.get(key)
         period = self._sample_period_ns
