@@ -90,7 +90,13 @@ def test_an_occluded_drone_hovers_within_200_ms_and_its_sub_chain_holds(
         first(w, "d3", "pcmd_move", back.stamp_ns, "d3 moving again")
         w.wait_converged(["d3"], timeout=20, hold_s=1.0)
 
-        # The master of the sub-chain: d1, d2 and d3 all hover; all resume.
+        # The master of the sub-chain: d1, d2 and d3 all hover; all resume. It is lost while
+        # they fly (a converged drone may already be on a hover PCMD, which no loss changes).
+        def moving(d: str) -> bool:
+            pcmds = [e for e in w.sim_events(d) if e.kind in ("pcmd_move", "pcmd_hover")]
+            return bool(pcmds) and pcmds[-1].kind == "pcmd_move"
+
+        w.wait(lambda: all(moving(d) for d in CHAIN), 20, "d1, d2 and d3 flying", interval=0.005)
         lost, back = occlude(w, "d1")
         reaction = {}
         for d in CHAIN:
