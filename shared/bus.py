@@ -14,6 +14,14 @@ also stops the callback threads that would otherwise keep the process alive.
 Messages are pydantic models sent as JSON (``application/json``). A payload that
 does not validate is counted, logged once per key, and dropped; it never raises
 into a callback thread.
+
+Two kinds of traffic, two congestion policies. A *stream* (poses, frames,
+statuses, telemetry, the controllers' 30 Hz commands) goes through a
+:meth:`Bus.publisher` that drops a sample when Zenoh's queues are full: the next
+one supersedes it. A *one-shot* message (a ``land`` from the API, an assignment,
+a delete, a simulator event) goes through :meth:`Bus.put` or :meth:`Bus.delete`,
+or a publisher declared with ``block=True``, which wait for room instead: on a
+loaded host a burst of 50 dropping puts was seen to deliver 9.
 """
 
 from __future__ import annotations
@@ -41,6 +49,7 @@ E = TypeVar("E")
 T = TypeVar("T")
 Mode = Literal["client", "peer", "router"]
 JSON = zenoh.Encoding.APPLICATION_JSON
+BLOCK = zenoh.CongestionControl.BLOCK
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
 ENV_CONNECT = "WINGMAN_ZENOH_CONNECT"
@@ -255,9 +264,15 @@ class Bus:
         """This session's Zenoh id."""
         return str(self._opened().zid())
 
-    def publisher(self, key: str, *, express: bool = True) -> Publisher[BaseModel]:
-        """A typed publisher on ``key``. ``express`` sends at once, unbatched."""
-        return Publisher(self._declare_publisher(key, express=express))
+    def publisher(
+        self, key: str, *, express: bool = True, block: bool = False
+    ) -> Publisher[BaseModel]:
+        """A typed publisher on ``key``. ``express`` sends at once, unbatched.
+
+        ``block`` waits when Zenoh's queues are full instead of dropping: for a
+        publisher of one-shot messages, where no later sample supersedes a lost one.
+        """
+        return Publisher(self._declare_publisher(key, express=express, block=block))
 
     def raw_publisher(self, key: str, *, express: bool = True, block: bool = False) -> RawPublisher:
         """A publisher of ready-made JSON bytes on ``key`` (mocap's fast path, replay).
@@ -269,7 +284,7 @@ class Bus:
     def _declare_publisher(
         self, key: str, *, express: bool, block: bool = False
     ) -> zenoh.Publisher:
-        congestion = zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP
+        congestion = BLOCK if block else zenoh.CongestionControl.DROP
         return self._keep(
             self._opened().declare_publisher(
                 key, encoding=JSON, express=express, congestion_control=congestion
@@ -277,13 +292,19 @@ class Bus:
         )
 
     def put(self, key: str, message: BaseModel | bytes) -> None:
-        """Send one message (bytes: ready-made JSON, sent as they are) without a publisher."""
+        """Send one one-shot message (bytes: ready-made JSON, sent as they are) at once.
+
+        It waits for room in Zenoh's queues rather than being dropped.
+        """
         payload = message if isinstance(message, bytes) else message.model_dump_json().encode()
-        self._opened().put(key, payload, encoding=JSON)
+        self._opened().put(key, payload, encoding=JSON, congestion_control=BLOCK, express=True)
 
     def delete(self, key: str) -> None:
-        """Delete ``key``: subscribers get a sample of kind DELETE, without payload."""
-        self._opened().delete(key)
+        """Delete ``key``: subscribers get a sample of kind DELETE, without payload.
+
+        Like :meth:`put`, it waits for room rather than being dropped.
+        """
+        self._opened().delete(key, congestion_control=BLOCK, express=True)
 
     def subscribe(
         self,

@@ -187,7 +187,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         with contextlib.ExitStack() as stack:
             bus = stack.enter_context(Bus(zenoh_options(args, fleet.zenoh)))
-            events = Events(bus.publisher(bus.keys.sim_events()), fleet)
+            events = Events(bus.publisher(bus.keys.sim_events(), block=True), fleet)
             for drone in arena.drones.values():
                 drone.on_pcmd = events.pcmd
             if live:

@@ -62,7 +62,7 @@ def test_two_drones_in_one_process_fly_independently(
         tokens = wait_for(two_tokens, what="two liveliness tokens")
         assert [t.rsplit("/", 1)[-1] for t in tokens] == ["d1", "d2"]
         # A move command to d2 reaches d2 only; d1 keeps hovering.
-        pub = bus.publisher(bus.keys.command("d2"))
+        pub = bus.publisher(bus.keys.command("d2"), block=True)
         since = time.monotonic()
 
         def moving() -> bool:

@@ -32,7 +32,7 @@ class Fleetside:
         self.bus = bus
         self.telemetry: dict[str, list[Telemetry]] = {d: [] for d in drones}
         self.truth: SimTruth | None = None
-        self._pubs = {d: bus.publisher(bus.keys.command(d)) for d in drones}
+        self._pubs = {d: bus.publisher(bus.keys.command(d), block=True) for d in drones}
         self._seq = 0
         self._held: dict[str, tuple[FlightMode, tuple[float, float, float, float]]] = {}
         self._lock = threading.Lock()

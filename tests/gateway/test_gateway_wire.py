@@ -69,7 +69,7 @@ def gateway(fake: FakeDrone, zenoh_router: str, tmp_path: Path) -> Iterator[Path
 
 
 def commander(bus: Bus):
-    pub = bus.publisher(bus.keys.command("d1"))
+    pub = bus.publisher(bus.keys.command("d1"), block=True)
     seq = [0]
 
     def send(mode: FlightMode, u=(0.0, 0.0, 0.0, 0.0), age_s: float = 0.0) -> float:

@@ -148,6 +148,54 @@ def test_a_delete_reaches_raw_subscribers_as_a_delete(bus: Bus, zenoh_router: st
     assert only_puts == [b'{"ready":"made"}']
 
 
+BURST = 60
+BIG = b'"' + b"x" * 60_000 + b'"'
+
+
+def _burst_at_a_held_subscriber(bus: Bus, zenoh_router: str, send: str) -> list[bytes]:
+    """Send BURST 60 kB messages to a subscriber whose callback is held for 0.5 s at first.
+
+    While it is held its session reads nothing, the router's queue towards it
+    fills, and Zenoh's congestion policy decides: drop, or wait for room. Then a
+    one-shot ``end`` follows on the same queue. Returns what arrived before ``end``.
+    """
+    got: list[bytes] = []
+    release = threading.Event()
+    key = bus.keys.formation("d7")
+    bus.subscribe_raw(key, lambda _k, payload: release.wait(10) and got.append(payload))
+    with Bus(ZenohOptions(connect=(zenoh_router,))) as other:
+        release.set()
+        wait_for(lambda: other.put(key, b"probe") or got, what="the subscription")
+        release.clear()
+        got.clear()
+        threading.Timer(0.5, release.set).start()
+        if send == "put":
+            for _ in range(BURST):
+                other.put(key, BIG)
+        else:
+            publisher = other.raw_publisher(key, block=send == "blocking publisher")
+            for _ in range(BURST):
+                publisher.put(BIG)
+        other.put(key, b"end")
+        wait_for(lambda: got and got[-1] == b"end", timeout=20, what="the end of the burst")
+    return [g for g in got[:-1] if g != b"probe"]  # a late probe of the wait above
+
+
+@pytest.mark.parametrize("send", ["put", "blocking publisher"])
+def test_one_shot_messages_wait_for_room_rather_than_drop(
+    bus: Bus, zenoh_router: str, send: str
+) -> None:
+    """A land for each of 50 drones must reach all 50, however loaded the host."""
+    assert _burst_at_a_held_subscriber(bus, zenoh_router, send) == [BIG] * BURST
+
+
+def test_a_stream_publisher_drops_when_the_queues_are_full(bus: Bus, zenoh_router: str) -> None:
+    """A stream's next sample supersedes a lost one, so its publisher never waits."""
+    arrived = _burst_at_a_held_subscriber(bus, zenoh_router, "stream publisher")
+    assert arrived == [BIG] * len(arrived)
+    assert len(arrived) < BURST
+
+
 def test_raw_publishers_put_bytes_as_they_are(bus: Bus, zenoh_router: str) -> None:
     got: list[tuple[str, bytes]] = []
     bus.subscribe_raw(bus.keys.body_pose("*"), lambda k, payload: got.append((k, payload)))

@@ -79,8 +79,12 @@ def running(
     proc = subprocess.Popen(
         list(command), env=env_for_child(env), stdout=out, stderr=subprocess.STDOUT, cwd=cwd
     )
+    failed = False
     try:
         yield proc
+    except BaseException:
+        failed = True
+        raise
     finally:
         if proc.poll() is None:
             proc.send_signal(signal.SIGTERM)
@@ -91,6 +95,9 @@ def running(
                 proc.wait()
         if not isinstance(out, int):
             out.close()
+        if failed and log is not None and log.exists():  # shown with the failing test's stdout
+            print(f"--- {log.name}, exit {proc.returncode}, last lines:")
+            print(log.read_text(errors="replace")[-3000:])
 
 
 @contextlib.contextmanager

@@ -269,6 +269,8 @@ class World:
 
     def __exit__(self, *exc: object) -> None:
         self.close(check=exc[0] is None)
+        if exc[0] is not None:  # pytest shows a failing test's stdout: the processes' last words
+            print(self._died(self._procs))
 
     def _open(self) -> None:
         bus = self._stack.enter_context(Bus(ZenohOptions(connect=(self.router,))))
@@ -280,7 +282,7 @@ class World:
         bus.subscribe(keys.sim_events(), SimEvent, self._on_event)
         bus.subscribe(keys.mocap_status(), MocapStatus, self._on_mocap_status)
         bus.serve(keys.formation("*"), self._answer_assignments)
-        self._cmd_pub = {d.id: bus.publisher(keys.command(d.id)) for d in self.drones}
+        self._cmd_pub = {d.id: bus.publisher(keys.command(d.id), block=True) for d in self.drones}
 
         occlusions = [a for o in self.occlude_args for a in ("--occlude", o)]
         self._start(
