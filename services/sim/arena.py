@@ -110,6 +110,15 @@ def start_pose(body: BodyConfig) -> Pose:
     )
 
 
+#: One step's numbers: (simulated time s, (id, position, velocity, roll, pitch, yaw) of
+#: each drone, (id, snapshot) of each scripted body).
+_RawStep = tuple[
+    float,
+    tuple[tuple[str, Vec3, Vec3, float, float, float], ...],
+    tuple[tuple[str, BodySnapshot], ...],
+]
+
+
 class ScriptedBody:
     """A tracked body that is not a drone: it follows a motion function.
 
@@ -192,8 +201,8 @@ class Arena:
         self.time_s = 0.0
         self.steps = 0
         self.overruns = 0
-        self._snapshot: dict[str, BodySnapshot] = {}
-        self._snapshot_t = 0.0
+        self._raw: _RawStep = (0.0, (), ())
+        self._built: tuple[_RawStep | None, float, dict[str, BodySnapshot]] = (None, 0.0, {})
         self._publish_snapshot()
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -275,24 +284,32 @@ class Arena:
         self._publish_snapshot()
 
     def _publish_snapshot(self) -> None:
-        snap: dict[str, BodySnapshot] = {}
-        for ident, drone in self.drones.items():
-            st = drone.airframe.state
-            snap[ident] = BodySnapshot(
-                st.position, drone.airframe.quaternion(), st.velocity, st.yaw
-            )
-        for ident, body in self.bodies.items():
-            snap[ident] = body.snapshot()
-        self._snapshot_t = self.time_s
-        self._snapshot = snap  # one reference swap: readers see a whole step
+        # Only the numbers are taken here, at the step rate; the snapshot (quaternions
+        # and all) is built by the first reader of each step, at the readers' rates.
+        states = [(ident, d.airframe.state) for ident, d in self.drones.items()]
+        raw = tuple((i, s.position, s.velocity, s.roll, s.pitch, s.yaw) for i, s in states)
+        bodies = tuple((ident, body.snapshot()) for ident, body in self.bodies.items())
+        self._raw = (self.time_s, raw, bodies)  # one reference swap: readers see a whole step
 
     def snapshot(self) -> tuple[float, dict[str, BodySnapshot]]:
         """(simulated time s, every body) at the end of the last step."""
-        return self._snapshot_t, self._snapshot
+        raw = self._raw
+        built = self._built
+        if built[0] is not raw:
+            t_s, drones, bodies = raw
+            snap = {
+                ident: BodySnapshot(
+                    position, quaternion_from_euler(roll, pitch, yaw), velocity, yaw
+                )
+                for ident, position, velocity, roll, pitch, yaw in drones
+            }
+            snap.update(bodies)
+            built = self._built = (raw, t_s, snap)
+        return built[1], built[2]
 
     def poses(self) -> dict[str, Pose]:
         """Every body's pose, by body id: position (m, world z up), quaternion (x, y, z, w)."""
-        return {k: Pose(v.position, v.quaternion) for k, v in self._snapshot.items()}
+        return {k: Pose(v.position, v.quaternion) for k, v in self.snapshot()[1].items()}
 
     def truth(self, stamp_ns: int) -> SimTruth:
         """Every body's true state as a :class:`SimTruth` stamped ``stamp_ns``."""
@@ -300,7 +317,7 @@ class Arena:
             stamp_ns=stamp_ns,
             bodies=[
                 BodyTruth(body=k, position=v.position, velocity=v.velocity, yaw=v.yaw)
-                for k, v in self._snapshot.items()
+                for k, v in self.snapshot()[1].items()
             ],
         )
 

@@ -37,7 +37,7 @@ from enum import Enum
 
 import numpy as np
 
-from services.sim.dynamics import OFF, Setpoint, SimAirframe
+from services.sim.dynamics import HOVER, OFF, Setpoint, SimAirframe
 from shared.ardrone import (
     Comwdg,
     Config,
@@ -155,6 +155,7 @@ class SimDrone:
         self._ref_fly = False
         self._ref_emergency = False
         self._pcmd: Pcmd | PcmdMag | None = None
+        self._flown: tuple[Pcmd | PcmdMag | None, Setpoint] = (None, HOVER)
         self._last_at_t = 0.0
         self._takeoff_t = 0.0
         self._next_navdata_t = 0.0
@@ -341,6 +342,8 @@ class SimDrone:
         )
 
     def _update_phase(self) -> None:
+        if self.phase is Phase.FLYING and self._ref_fly and self.battery_pct > 0.0:
+            return  # the common case, on every step of every drone
         altitude = self.airframe.altitude
         target = self.airframe.params.takeoff_altitude_m
         if self.phase is Phase.LANDED:
@@ -379,8 +382,13 @@ class SimDrone:
         if self.phase is Phase.FLYING:
             pcmd = self._pcmd
             if self.moving and pcmd is not None:
-                return Setpoint(True, True, pcmd.roll, pcmd.pitch, pcmd.gaz, pcmd.yaw)
-            return Setpoint(motors=True)
+                if pcmd is not self._flown[0]:  # one Setpoint per PCMD, not one per step
+                    self._flown = (
+                        pcmd,
+                        Setpoint(True, True, pcmd.roll, pcmd.pitch, pcmd.gaz, pcmd.yaw),
+                    )
+                return self._flown[1]
+            return HOVER
         return OFF
 
     def step(self, t: float, dt: float) -> None:
@@ -391,7 +399,7 @@ class SimDrone:
         self._update_phase()
         setpoint = self.setpoint()
         self.airframe.step(dt, setpoint)
-        if setpoint.motors:
+        if setpoint.motors and self.firmware.battery_drain_pct_per_min > 0:
             drain = self.firmware.battery_drain_pct_per_min / 60.0 * dt
             self.battery_pct = max(0.0, self.battery_pct - drain)
         self._t = t + dt

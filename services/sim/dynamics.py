@@ -41,9 +41,11 @@ import numpy as np
 
 from shared.fleet import SimDynamicsConfig
 
-__all__ = ["AirframeState", "Setpoint", "SimAirframe", "quaternion_from_euler"]
+__all__ = ["HOVER", "OFF", "AirframeState", "Setpoint", "SimAirframe", "quaternion_from_euler"]
 
 _EPS = 1e-9
+#: Velocity-noise draws taken from the generator at a time.
+NOISE_BLOCK = 256
 #: Below this height above its floor, the airframe is on the ground, m.
 GROUND_EPS_M = 1e-4
 
@@ -74,6 +76,8 @@ class Setpoint:
 
 OFF = Setpoint()
 """Motors off."""
+HOVER = Setpoint(motors=True)
+"""Motors on, hovering (PCMD flag 0)."""
 
 
 @dataclass(slots=True)
@@ -117,9 +121,41 @@ def quaternion_from_euler(
     )
 
 
-def _lag(value: float, reference: float, dt: float, tau: float) -> float:
-    """One exact step of a first-order lag (stable for any dt)."""
-    return reference + (value - reference) * math.exp(-dt / tau)
+class _Step:
+    """The per-step numbers of one parameter set and one ``dt``, worked out once."""
+
+    __slots__ = (
+        "brake",
+        "climb_decay",
+        "drag",
+        "dt",
+        "g",
+        "inv_g",
+        "noise",
+        "params",
+        "tilt_decay",
+        "tilt_max",
+        "vz_decay",
+        "vz_max",
+        "yaw_decay",
+        "yaw_rate_max",
+    )
+
+    def __init__(self, params: SimDynamicsConfig, dt: float) -> None:
+        self.params = params
+        self.dt = dt
+        self.tilt_decay = math.exp(-dt / params.tilt_tau_s)
+        self.yaw_decay = math.exp(-dt / params.yaw_tau_s)
+        self.vz_decay = math.exp(-dt / params.vz_tau_s)
+        self.climb_decay = math.exp(-dt / params.climb_tau_s)
+        self.drag = 1.0 / params.drag_tau_s
+        self.brake = 1.0 / params.hover_brake_tau_s
+        self.g = params.gravity_m_s2
+        self.inv_g = 1.0 / params.gravity_m_s2
+        self.tilt_max = params.euler_angle_max_rad
+        self.yaw_rate_max = params.yaw_rate_max_rad_s
+        self.vz_max = params.vz_max_m_s
+        self.noise = params.velocity_noise_m_s * math.sqrt(dt)
 
 
 def _wrap(angle: float) -> float:
@@ -150,6 +186,9 @@ class SimAirframe:
         self.state = AirframeState(position=(float(x), float(y), float(z)), yaw=_wrap(yaw))
         self._queue: deque[tuple[float, Setpoint]] = deque()
         self._applied = OFF
+        self._k: _Step | None = None
+        self._noise_block: list[list[float]] = []
+        self._noise_next = 0
         self.drift: tuple[float, float] = self._draw_drift()
         self._next_drift_t = params.drift_period_s
 
@@ -187,29 +226,49 @@ class SimAirframe:
         dx, dy = self.rng.uniform(-bias, bias, size=2) if bias > 0 else (0.0, 0.0)
         return float(dx), float(dy)
 
+    def _noise(self) -> tuple[float, float]:
+        """Two standard normal draws, taken from a block drawn ahead (one numpy call per 256)."""
+        if self._noise_next >= len(self._noise_block):
+            self._noise_block = self.rng.standard_normal((NOISE_BLOCK, 2)).tolist()
+            self._noise_next = 0
+        nx, ny = self._noise_block[self._noise_next]
+        self._noise_next += 1
+        return nx, ny
+
     def _delayed(self, setpoint: Setpoint) -> Setpoint:
-        """Queue ``setpoint`` at the current time; return the one due now."""
+        """Note ``setpoint`` as commanded now; return the one commanded ``dead_time_s`` ago.
+
+        Only changes are queued: a setpoint equal to the last one queued changes
+        nothing that is due later.
+        """
         now = self.state.t
-        self._queue.append((now, setpoint))
+        queue = self._queue
+        if not queue or (setpoint is not queue[-1][1] and setpoint != queue[-1][1]):
+            queue.append((now, setpoint))
         due = now - self.params.dead_time_s + _EPS
-        while len(self._queue) >= 2 and self._queue[1][0] <= due:
-            self._queue.popleft()
-        if self._queue[0][0] <= due:
-            self._applied = self._queue[0][1]
+        while len(queue) >= 2 and queue[1][0] <= due:
+            queue.popleft()
+        if queue[0][0] <= due:
+            self._applied = queue[0][1]
         return self._applied
 
-    def _hover_tilt(self) -> tuple[float, float]:
+    def _hover_tilt(self, k: _Step) -> tuple[float, float]:
         """(roll, pitch) FLU references that brake the velocity to the drift bias."""
-        p = self.params
         vx, vy, _ = self.state.velocity
-        ax = (self.drift[0] - vx) / p.hover_brake_tau_s + vx / p.drag_tau_s
-        ay = (self.drift[1] - vy) / p.hover_brake_tau_s + vy / p.drag_tau_s
+        ax = (self.drift[0] - vx) * k.brake + vx * k.drag
+        ay = (self.drift[1] - vy) * k.brake + vy * k.drag
         c, s = math.cos(self.state.yaw), math.sin(self.state.yaw)
         forward, left = c * ax + s * ay, -s * ax + c * ay
-        limit = p.euler_angle_max_rad
-        pitch = max(-limit, min(limit, math.atan(forward / p.gravity_m_s2)))
-        roll = max(-limit, min(limit, math.atan(-left / p.gravity_m_s2)))
+        limit = k.tilt_max
+        pitch = max(-limit, min(limit, math.atan(forward * k.inv_g)))
+        roll = max(-limit, min(limit, math.atan(-left * k.inv_g)))
         return roll, pitch
+
+    def _constants(self, dt: float) -> _Step:
+        k = self._k
+        if k is None or k.params is not self.params or k.dt != dt:
+            k = self._k = _Step(self.params, dt)
+        return k
 
     def step(self, dt: float, setpoint: Setpoint) -> AirframeState:
         """Advance by ``dt`` seconds with ``setpoint`` commanded now; return the new state.
@@ -219,61 +278,62 @@ class SimAirframe:
         """
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be positive and finite, got {dt!r}")
-        p = self.params
+        k = self._constants(dt)
         sp = self._delayed(setpoint)
         st = self.state
         if st.t + _EPS >= self._next_drift_t:
             self.drift = self._draw_drift()
-            self._next_drift_t += p.drift_period_s
+            self._next_drift_t += k.params.drift_period_s
         x, y, z = st.position
         vx, vy, vz = st.velocity
-        g = p.gravity_m_s2
+        g = k.g
+        on_ground = z - self.ground_z <= GROUND_EPS_M
 
         if not sp.motors:
-            st.roll = _lag(st.roll, 0.0, dt, p.tilt_tau_s)
-            st.pitch = _lag(st.pitch, 0.0, dt, p.tilt_tau_s)
-            st.yaw_rate = _lag(st.yaw_rate, 0.0, dt, p.yaw_tau_s)
-            if self.on_ground and vz <= 0.0:
+            st.roll *= k.tilt_decay
+            st.pitch *= k.tilt_decay
+            st.yaw_rate *= k.yaw_decay
+            if on_ground and vz <= 0.0:
                 vx = vy = vz = 0.0
                 st.roll = st.pitch = st.yaw_rate = 0.0
             else:
                 vz -= g * dt
-                vx -= vx / p.drag_tau_s * dt
-                vy -= vy / p.drag_tau_s * dt
+                vx -= vx * k.drag * dt
+                vy -= vy * k.drag * dt
         else:
             if sp.progressive:
-                roll_ref = sp.roll * p.euler_angle_max_rad
-                pitch_ref = -sp.pitch * p.euler_angle_max_rad
-                yaw_rate_ref = -sp.yaw * p.yaw_rate_max_rad_s
-                vz_ref = sp.gaz * p.vz_max_m_s
+                roll_ref = sp.roll * k.tilt_max
+                pitch_ref = -sp.pitch * k.tilt_max
+                yaw_rate_ref = -sp.yaw * k.yaw_rate_max
+                vz_ref = sp.gaz * k.vz_max
             else:
-                roll_ref, pitch_ref = self._hover_tilt()
+                roll_ref, pitch_ref = self._hover_tilt(k)
                 yaw_rate_ref = 0.0
                 vz_ref = 0.0
-            vz_tau = p.vz_tau_s
+            vz_decay = k.vz_decay
             if sp.climb_m_s is not None:
-                vz_ref, vz_tau = sp.climb_m_s, p.climb_tau_s
-            if self.on_ground and vz_ref <= 0.0:
+                vz_ref, vz_decay = sp.climb_m_s, k.climb_decay
+            if on_ground and vz_ref <= 0.0:
                 # Motors idle on the floor: nothing moves.
                 vx = vy = vz = 0.0
                 st.roll = st.pitch = st.yaw_rate = 0.0
             else:
-                st.roll = _lag(st.roll, roll_ref, dt, p.tilt_tau_s)
-                st.pitch = _lag(st.pitch, pitch_ref, dt, p.tilt_tau_s)
-                st.yaw_rate = _lag(st.yaw_rate, yaw_rate_ref, dt, p.yaw_tau_s)
-                vz = _lag(vz, vz_ref, dt, vz_tau)
+                # Exact first-order lags: reference + (value - reference) e^(-dt/tau).
+                st.roll = roll_ref + (st.roll - roll_ref) * k.tilt_decay
+                st.pitch = pitch_ref + (st.pitch - pitch_ref) * k.tilt_decay
+                st.yaw_rate = yaw_rate_ref + (st.yaw_rate - yaw_rate_ref) * k.yaw_decay
+                vz = vz_ref + (vz - vz_ref) * vz_decay
                 forward = g * math.tan(st.pitch)
                 left = -g * math.tan(st.roll)
                 c, s = math.cos(st.yaw), math.sin(st.yaw)
                 ax = c * forward - s * left
                 ay = s * forward + c * left
-                vx += (ax - vx / p.drag_tau_s) * dt
-                vy += (ay - vy / p.drag_tau_s) * dt
-                if p.velocity_noise_m_s > 0:
-                    nx, ny = self.rng.standard_normal(2)
-                    scale = p.velocity_noise_m_s * math.sqrt(dt)
-                    vx += scale * float(nx)
-                    vy += scale * float(ny)
+                vx += (ax - vx * k.drag) * dt
+                vy += (ay - vy * k.drag) * dt
+                if k.noise > 0:
+                    nx, ny = self._noise()
+                    vx += k.noise * nx
+                    vy += k.noise * ny
                 st.yaw = _wrap(st.yaw + st.yaw_rate * dt)
 
         x += vx * dt
