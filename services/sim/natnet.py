@@ -381,25 +381,27 @@ class NatNetServer:
         }
         if lost.keys() != self._lost:
             self._report_occlusions(frozenset(lost), t_s)
+        noise = o.noise_std_m
+        offsets = (
+            self._rng.normal(0.0, noise, (len(self.bodies), 3)).tolist() if noise > 0 else None
+        )  # one draw a frame, not one a body
         streamed: list[StreamedBody] = []
-        for ident, name in self.bodies:
+        for index, (ident, name) in enumerate(self.bodies):
             pose = poses.get(name)
-            mode = lost.get(name)
+            mode = lost.get(name) if lost else None
             if pose is None or mode == "missing":
                 continue
             if mode == "untracked":
                 streamed.append(StreamedBody(ident, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), False))
                 continue
-            px, py, pz = (float(v) for v in pose[0])
-            qx, qy, qz, qw = (float(v) for v in pose[1])
-            if o.noise_std_m > 0:
-                nx, ny, nz = self._rng.normal(0.0, o.noise_std_m, 3)
+            px, py, pz = pose[0]
+            qx, qy, qz, qw = pose[1]
+            if offsets is not None:
+                nx, ny, nz = offsets[index]
                 px, py, pz = px + nx, py + ny, pz + nz
             if o.up_axis == "y":  # world_to_vendor, on plain floats (the hot path)
                 px, py, pz, qx, qy, qz = px, pz, -py, qx, qz, -qy
-            streamed.append(
-                StreamedBody(ident, (px, py, pz), (qx, qy, qz, qw), True, o.noise_std_m)
-            )
+            streamed.append(StreamedBody(ident, (px, py, pz), (qx, qy, qz, qw), True, noise))
         received = self._ticks()
         return frame_packet(
             o.natnet_version,

@@ -152,12 +152,16 @@ BURST = 60
 BIG = b'"' + b"x" * 60_000 + b'"'
 
 
-def _burst_at_a_held_subscriber(bus: Bus, zenoh_router: str, send: str) -> list[bytes]:
-    """Send BURST 60 kB messages to a subscriber whose callback is held for 0.5 s at first.
+def _burst_at_a_held_subscriber(
+    bus: Bus, zenoh_router: str, send: str, count: int = BURST
+) -> tuple[list[bytes], bool]:
+    """Send ``count`` 60 kB messages to a subscriber whose callback is held at first.
 
     While it is held its session reads nothing, the router's queue towards it
-    fills, and Zenoh's congestion policy decides: drop, or wait for room. Then a
-    one-shot ``end`` follows on the same queue. Returns what arrived before ``end``.
+    fills, and Zenoh's congestion policy decides: drop, or wait for room. A
+    blocking sender is let through 0.5 s on; a dropping one only once its burst
+    is out. Then a one-shot ``end`` follows on the same queue. Returns what
+    arrived before ``end``, and whether the burst was out while still held.
     """
     got: list[bytes] = []
     release = threading.Event()
@@ -178,17 +182,21 @@ def _burst_at_a_held_subscriber(bus: Bus, zenoh_router: str, send: str) -> list[
         wait_for(probed, what="the subscription")
         release.clear()
         got.clear()
-        threading.Timer(0.5, release.set).start()
+        blocking = send != "stream publisher"
+        if blocking:
+            threading.Timer(0.5, release.set).start()
         if send == "put":
-            for _ in range(BURST):
+            for _ in range(count):
                 other.put(key, BIG)
         else:
-            publisher = other.raw_publisher(key, block=send == "blocking publisher")
-            for _ in range(BURST):
+            publisher = other.raw_publisher(key, block=blocking)
+            for _ in range(count):
                 publisher.put(BIG)
+        out_while_held = not release.is_set()
+        release.set()
         other.put(key, b"end")
         wait_for(lambda: got and got[-1] == b"end", timeout=20, what="the end of the burst")
-    return [g for g in got[:-1] if g != b"probe"]  # a late probe of the wait above
+    return [g for g in got[:-1] if g != b"probe"], out_while_held  # a late probe of the wait
 
 
 @pytest.mark.parametrize("send", ["put", "blocking publisher"])
@@ -196,14 +204,22 @@ def test_one_shot_messages_wait_for_room_rather_than_drop(
     bus: Bus, zenoh_router: str, send: str
 ) -> None:
     """A land for each of 50 drones must reach all 50, however loaded the host."""
-    assert _burst_at_a_held_subscriber(bus, zenoh_router, send) == [BIG] * BURST
+    arrived, _ = _burst_at_a_held_subscriber(bus, zenoh_router, send)
+    assert arrived == [BIG] * BURST
 
 
 def test_a_stream_publisher_drops_when_the_queues_are_full(bus: Bus, zenoh_router: str) -> None:
-    """A stream's next sample supersedes a lost one, so its publisher never waits."""
-    arrived = _burst_at_a_held_subscriber(bus, zenoh_router, "stream publisher")
+    """A stream's next sample supersedes a lost one, so its publisher never waits.
+
+    24 MB at a held subscriber: more than the router's queue and the sockets' buffers hold.
+    """
+    count = 400
+    arrived, out_while_held = _burst_at_a_held_subscriber(
+        bus, zenoh_router, "stream publisher", count
+    )
+    assert out_while_held, "a stream publisher waited for a held subscriber"
     assert arrived == [BIG] * len(arrived)
-    assert len(arrived) < BURST
+    assert len(arrived) < count
 
 
 def test_raw_publishers_put_bytes_as_they_are(bus: Bus, zenoh_router: str) -> None:
