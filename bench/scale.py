@@ -40,6 +40,7 @@ import sys
 import tempfile
 import threading
 import time
+import urllib.error
 import urllib.request
 from collections import Counter, defaultdict
 from dataclasses import dataclass, field
@@ -298,7 +299,10 @@ def run_one(drones: int, mocap_rate_hz: float, measure_s: float, log_dir: Path |
                     return row
                 for _ in range(5):
                     for drone in landed():
-                        http("POST", f"{api}/drones/{drone}/takeoff")
+                        try:
+                            http("POST", f"{api}/drones/{drone}/takeoff")
+                        except urllib.error.HTTPError as err:  # 503: its link dropped; next round
+                            print(f"N={drones}: takeoff {drone}: {err}", file=sys.stderr)
                     if wait(lambda: not landed(), timeout=15, interval=0.5):
                         break
                 else:

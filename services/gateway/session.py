@@ -11,7 +11,10 @@ Every batch of AT commands is the owed one-shots (CONFIG, CTRL, FTRIM, COMWDG),
 then the held ``AT*REF`` (:mod:`~services.gateway.flight`), then the
 ``AT*PCMD`` of the command in force (:mod:`~services.gateway.commands`). A
 batch goes out at once on every new command and on navdata that calls for a
-one-shot, and otherwise every ``period_s`` (30 ms, as the SDK).
+one-shot, and otherwise every ``period_s`` (30 ms, as the SDK). After a new
+command's batch the repeat waits two periods, so that a controller's 30 Hz
+stream (a command every 33 ms) carries the batches by itself instead of
+doubling them; a stream that stops is repeated from 60 ms on.
 """
 
 from __future__ import annotations
@@ -103,7 +106,8 @@ class DroneSession:
         self.last_pcmd: Pcmd = Pcmd.hover()
         self._session = self.link.session
         self._started_ns: int | None = None
-        self._last_batch_ns: int | None = None
+        self._repeat_ns: int | None = None
+        """When the next repeated batch is due (monotonic ns); None: at once."""
         self._last_lost_ns: int | None = None
 
     # ------------------------------------------------------------------ input
@@ -129,7 +133,9 @@ class DroneSession:
                 log.warning("dropping stale %s command (seq %d)", command.mode, command.seq)
         elif not fresh:
             self.stats.stale_on_arrival += 1
-        return self._batch(extra, now_mono_ns, now_wall_ns)
+        at = self._batch(extra, now_mono_ns, now_wall_ns)
+        self._repeat_ns = now_mono_ns + 2 * self.period_ns  # the stream's next command comes first
+        return at
 
     def on_datagram(
         self, data: bytes, now_mono_ns: int, now_wall_ns: int
@@ -185,7 +191,7 @@ class DroneSession:
                 telemetry = lost_telemetry(self.drone, now_wall_ns)
                 self._last_lost_ns = now_mono_ns
         at: list[bytes] = []
-        if self._last_batch_ns is None or now_mono_ns - self._last_batch_ns >= self.period_ns:
+        if self._repeat_ns is None or now_mono_ns >= self._repeat_ns:
             at = self._batch([], now_mono_ns, now_wall_ns)
         return TickOutput(at=at, send_start=poll.send_start, telemetry=telemetry)
 
@@ -217,6 +223,6 @@ class DroneSession:
             datagrams = self.sequencer.pack([*fallback, Pcmd.hover()])
             pcmd = Pcmd.hover()
         self.last_pcmd = pcmd
-        self._last_batch_ns = now_mono_ns
+        self._repeat_ns = now_mono_ns + self.period_ns
         self.stats.at_datagrams += len(datagrams)
         return datagrams

@@ -64,11 +64,28 @@ def test_a_new_command_goes_out_at_once_and_repeats_every_30_ms() -> None:
     assert decoded(out) == [Pcmd(True, 0.0, -0.5, 0.0, 0.0)]  # no REF before navdata
     clock.advance(10)
     assert session.tick(*clock.now).at == []
-    clock.advance(20)
+    clock.advance(20)  # 30 ms: the command stream's next command is due, not a repeat
+    assert session.tick(*clock.now).at == []
+    clock.advance(30)  # 60 ms: the stream stopped; repeated from here on, every 30 ms
     assert decoded(session.tick(*clock.now).at) == [Pcmd(True, 0.0, -0.5, 0.0, 0.0)]
     session.on_datagram(LANDED, *clock.now)
-    clock.advance(30)
+    clock.advance(20)
+    assert session.tick(*clock.now).at == []
+    clock.advance(10)
     assert decoded(session.tick(*clock.now).at) == [Ref(False), Pcmd(True, 0.0, -0.5, 0.0, 0.0)]
+
+
+def test_a_30_hz_command_stream_carries_the_batches_by_itself() -> None:
+    """One batch per command: the 30 ms repeat does not double a controller's stream."""
+    clock, session = Clock(), DroneSession("d1", 300)
+    batches = 0
+    for step_ms in range(0, 1000):  # 1 s, ticked every millisecond
+        if step_ms % 33 == 0:
+            command = cmd(clock, u=(0.2, 0.0, 0.0, 0.0), seq=step_ms + 1)
+            batches += bool(session.on_command(command, *clock.now))
+        batches += bool(session.tick(*clock.now).at)
+        clock.advance(1)
+    assert batches == 31  # the commands at 0, 33, ..., 990 ms
 
 
 def test_a_command_older_than_the_timeout_becomes_hover() -> None:
