@@ -175,14 +175,22 @@ class Controller:
         self.on_board(now)
 
     def on_board(self, now: int) -> None:
-        """A new frame is on the board: with the own or master pose in it, tick."""
+        """A new frame is on the board: with the own or master pose in it, tick.
+
+        While tracking, a frame that brings no command (the pacer is not due) and
+        changes no pose's tracked flag changes no verdict either: it is only noted,
+        and the evaluation waits for the next paced frame (at 120 Hz mocap and
+        30 Hz control, three frames in four). Time-based losses are the timer's,
+        every ``TIMER_S``, as before.
+        """
         board = self._board
         with self._lock:
-            relevant = False
+            relevant = news = False
             own = board.get(self.id) if self.id in board.frame_bodies else None
             if own is not None:
                 pose = own[0]
                 relevant = True
+                news = pose.tracked != self._own.tracked
                 self._own.note(now, pose.tracked, pose.frame_seq, pose.quality)
                 if pose.tracked and self._tracker is not None:
                     self._tracker.observe_own(pose)
@@ -192,13 +200,15 @@ class Controller:
                 if master is not None:
                     pose = master[0]
                     relevant = True
+                    news = news or pose.tracked != self._master.tracked
                     self._master.note(now, pose.tracked, pose.frame_seq, pose.quality)
                     if pose.tracked and self._tracker is not None:
                         try:
                             self._tracker.observe_master(pose)
                         except GeometryError as err:
                             self._count_geometry(err)
-            if relevant:
+            tracking = self._last_verdict is not None and self._last_verdict.action == "track"
+            if relevant and (news or not tracking or self._pacer.due(now) or self._pending_change):
                 self.tick(frame=True, now=now)
 
     def on_telemetry(self, t: Telemetry) -> None:

@@ -20,6 +20,10 @@ class Pacer:
         self.period_ns = round(1e9 / rate_hz)
         self._due_ns: int | None = None
 
+    def due(self, now_ns: int) -> bool:
+        """Whether :meth:`ready` would say yes at ``now_ns``; the slot is not taken."""
+        return self._due_ns is None or now_ns >= self._due_ns
+
     def ready(self, now_ns: int) -> bool:
         """Whether a command may go out at ``now_ns``; if so, the slot is taken."""
         if self._due_ns is not None and now_ns < self._due_ns:

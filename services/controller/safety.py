@@ -85,6 +85,11 @@ class PoseWatch:
             self._last_good_ns = now_ns
 
     @property
+    def tracked(self) -> bool:
+        """Whether its latest pose was tracked."""
+        return self._tracked
+
+    @property
     def frame_seq(self) -> int | None:
         """The frame of its latest pose."""
         return self._frame_seq
