@@ -289,7 +289,7 @@ def run_one(drones: int, mocap_rate_hz: float, measure_s: float, log_dir: Path |
 
                 linked = wait(
                     lambda: all(
-                        telemetry(d).get("link") == "ok" for d in http("GET", f"{api}/drones")
+                        telemetry(d).get("config") == "ok" for d in http("GET", f"{api}/drones")
                     ),
                     timeout=60,
                 )

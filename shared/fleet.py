@@ -76,6 +76,38 @@ class StartPose(Section):
     yaw_deg: float = Field(default=0.0, description="deg, CCW from world x")
 
 
+HullKind = Literal["indoor", "outdoor"]
+
+
+class FlightLimits(Section):
+    """What the gateway configures on the drone at every link-up (``AT*CONFIG``).
+
+    The tilt, climb and yaw-rate limits are the airframe's: left unset, each is the
+    simulated airframe's (``sim.drone.dynamics`` with its ``sim.overrides``, whose
+    defaults are the firmware's own: 12 deg, 0.7 m/s, 100 deg/s); set, it replaces
+    it there too, so the drone, the simulator, the ``default`` law and the guards
+    all fly the number configured (:meth:`Fleet.airframe`).
+    """
+
+    altitude_max_m: float = Field(
+        default=3.0, ge=0.5, le=100.0, description="control:altitude_max, m (firmware: 3 m)"
+    )
+    euler_angle_max_deg: float | None = Field(
+        default=None, gt=0, le=29.7, description="control:euler_angle_max, deg (at most 0.52 rad)"
+    )
+    vz_max_m_s: float | None = Field(
+        default=None, ge=0.2, le=2.0, description="control:control_vz_max, m/s"
+    )
+    yaw_rate_max_deg_s: float | None = Field(
+        default=None, ge=40.0, le=350.0, description="control:control_yaw, deg/s"
+    )
+    outdoor: bool = Field(default=False, description="control:outdoor (the firmware's wind rules)")
+    hull: HullKind = Field(
+        default="indoor",
+        description="the hull fitted: 'outdoor' sets control:flight_without_shell",
+    )
+
+
 class DroneConfig(Section):
     """One AR.Drone."""
 
@@ -95,6 +127,9 @@ class DroneConfig(Section):
         "master on its left side, as in the paper",
     )
     start: StartPose = Field(default_factory=StartPose, description="simulator start pose")
+    limits: FlightLimits = Field(
+        default_factory=FlightLimits, description="flight limits configured on the drone"
+    )
 
     @field_validator("address")
     @classmethod
@@ -319,6 +354,12 @@ class SimFirmwareConfig(Section):
     navdata_rate_hz: float = Field(
         default=15.0, gt=0, le=200, description="navdata packets a second once in demo mode"
     )
+    navdata_full_rate_hz: float = Field(
+        default=200.0,
+        gt=0,
+        le=1000,
+        description="navdata packets a second in full-navdata mode (navdata_demo FALSE)",
+    )
     hover_after_s: float = Field(
         default=2.0, gt=0, description="with no AT command for this long the drone hovers, s"
     )
@@ -430,11 +471,21 @@ class Fleet(Section):
 
     def airframe(self, ident: str) -> Airframe:
         """Drone ``ident``'s airframe: the one the simulator flies for it (``sim.drone.dynamics``
-        with its ``sim.overrides``), and so the one its controller's law and guards assume.
+        with its ``sim.overrides``) with the tilt, climb and yaw-rate limits its gateway
+        configures (``limits``), and so the one its controller's law and guards assume.
         KeyError names the known drones.
         """
-        dynamics = self.sim.for_drone(self.drone(ident).id).dynamics
-        return Airframe(**dynamics.model_dump(include=set(Airframe.model_fields)))
+        drone = self.drone(ident)
+        dynamics = self.sim.for_drone(drone.id).dynamics
+        fields = dynamics.model_dump(include=set(Airframe.model_fields))
+        limits = drone.limits
+        if limits.euler_angle_max_deg is not None:
+            fields["euler_angle_max_rad"] = math.radians(limits.euler_angle_max_deg)
+        if limits.vz_max_m_s is not None:
+            fields["vz_max_m_s"] = limits.vz_max_m_s
+        if limits.yaw_rate_max_deg_s is not None:
+            fields["yaw_rate_max_deg_s"] = limits.yaw_rate_max_deg_s
+        return Airframe(**fields)
 
     def body_ids(self) -> list[str]:
         """Every tracked body: drones first, then the others."""

@@ -79,8 +79,10 @@ class Drone:
         return (self.status().get("telemetry") or {}).get("message") or {}
 
     def linked(self) -> bool:
-        """Whether its gateway hears it (the latest telemetry's link is ok)."""
-        return self._telemetry().get("link") == "ok"
+        """Whether its gateway hears it and has configured it (the latest telemetry's link
+        and config are ok; the gateway refuses take-off before)."""
+        telemetry = self._telemetry()
+        return telemetry.get("link") == "ok" and telemetry.get("config") == "ok"
 
     def flying(self) -> bool:
         """Whether its latest telemetry says it is flying with the link up."""
@@ -162,7 +164,7 @@ class Swarm:
         return list(self.api.get("/api/v1/drones"))
 
     def wait_linked(self, timeout_s: float = 30.0) -> bool:
-        """Wait until every drone's gateway hears it."""
+        """Wait until every drone's gateway hears it and has configured it."""
         return _wait(lambda: all(d.linked() for d in self), timeout_s)
 
     def wait_flying(self, timeout_s: float = 15.0, *, retry_s: float | None = None) -> bool:

@@ -1,15 +1,14 @@
-"""The navdata link: start-up sequence and link state, as the SDK runs it.
+"""The navdata link: start-up and link state, as the SDK runs it.
 
 1. ``starting``: send :data:`~shared.ardrone.NAVDATA_START` (``01 00 00 00``)
    to the drone's navdata port now and every ``start_interval_s`` (1 s) until
    a packet arrives.
-2. ``bootstrap``: packets arrive without the demo option (``NAVDATA_BOOTSTRAP``
-   set): send ``AT*CONFIG=…,"general:navdata_demo","TRUE"``, again every
-   ``config_interval_s`` until demo packets come.
-3. ``demo``: the link is up.
+2. Packets arrive: the link is up, in the drone's navdata mode of the moment:
+   ``bootstrap`` (``NAVDATA_BOOTSTRAP`` set, no options), ``demo``
+   (``NAVDATA_DEMO`` set) or ``full`` (neither: every option, the demo one
+   included, at 200 Hz). Whatever the mode, the session then configures the
+   drone (:mod:`~services.gateway.configuration`), navdata_demo included.
 
-In every phase, a packet with the ``COMMAND`` (ACK) bit is answered with
-``AT*CTRL=…,5,0`` (``ACK_CONTROL_MODE``), as the SDK's control thread does.
 Navdata silent for ``lost_after_s`` (500 ms) makes the link ``lost``: back to
 step 1, and a new :attr:`session` (the gateway then restarts its AT sequence
 numbers at 1, which every firmware accepts as a reset).
@@ -22,12 +21,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import Enum
 
-from shared.ardrone import Config, ControlMode, Ctrl, DroneState, Navdata
-from shared.ardrone.at import AtCommand
+from shared.ardrone import DroneState, Navdata
 
 __all__ = ["LinkPhase", "LinkPoll", "NavdataLink"]
-
-NAVDATA_DEMO_CONFIG = Config("general:navdata_demo", "TRUE")
 
 
 class LinkPhase(Enum):
@@ -36,6 +32,7 @@ class LinkPhase(Enum):
     STARTING = "starting"
     BOOTSTRAP = "bootstrap"
     DEMO = "demo"
+    FULL = "full"
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,25 +54,17 @@ class NavdataLink:
     Args:
         start_interval_s: resend the start packet this often while starting, s.
         lost_after_s: navdata silent this long means the link is lost, s.
-        config_interval_s: resend the navdata_demo CONFIG this often in bootstrap, s.
     """
 
-    def __init__(
-        self,
-        start_interval_s: float = 1.0,
-        lost_after_s: float = 0.5,
-        config_interval_s: float = 0.5,
-    ) -> None:
+    def __init__(self, start_interval_s: float = 1.0, lost_after_s: float = 0.5) -> None:
         self.start_interval_s = start_interval_s
         self.lost_after_s = lost_after_s
-        self.config_interval_s = config_interval_s
         self.phase = LinkPhase.STARTING
         self.session = 0
         self.packets = 0
         self.losses = 0
         self.last_packet: float | None = None
         self._next_start: float | None = None
-        self._last_config: float | None = None
 
     @property
     def up(self) -> bool:
@@ -94,7 +83,6 @@ class NavdataLink:
             self.session += 1
             self.losses += 1
             self._next_start = None
-            self._last_config = None
             lost = True
         send = False
         if self.phase is LinkPhase.STARTING and (
@@ -104,19 +92,13 @@ class NavdataLink:
             self._next_start = now + self.start_interval_s
         return LinkPoll(send_start=send, lost=lost)
 
-    def on_navdata(self, navdata: Navdata, now: float) -> list[AtCommand]:
-        """A valid packet arrived at ``now``; the AT commands the sequence calls for."""
+    def on_navdata(self, navdata: Navdata, now: float) -> None:
+        """A valid packet arrived at ``now``: the link is up, in the packet's navdata mode."""
         self.packets += 1
         self.last_packet = now
-        out: list[AtCommand] = []
-        bootstrap = navdata.demo is None or bool(navdata.state & DroneState.NAVDATA_BOOTSTRAP)
-        if bootstrap:
+        if navdata.demo is None or navdata.state & DroneState.NAVDATA_BOOTSTRAP:
             self.phase = LinkPhase.BOOTSTRAP
-            if self._last_config is None or now - self._last_config >= self.config_interval_s:
-                out.append(NAVDATA_DEMO_CONFIG)
-                self._last_config = now
-        else:
+        elif navdata.state & DroneState.NAVDATA_DEMO:
             self.phase = LinkPhase.DEMO
-        if navdata.state & DroneState.COMMAND:
-            out.append(Ctrl(ControlMode.ACK_CONTROL_MODE, 0))
-        return out
+        else:
+            self.phase = LinkPhase.FULL

@@ -3,7 +3,8 @@ talks to a drone (or to each of several drones).
 
 For each drone it subscribes to ``wingman/drones/{id}/cmd`` (:class:`FlightCommand`),
 flies the drone over AT commands (UDP to its ``at_port``, 5556), starts and
-reads its navdata (UDP from its ``navdata_port``, 5554), and publishes
+reads its navdata (UDP from its ``navdata_port``, 5554), configures it at every
+link-up (the fleet file's ``limits``; take-off is refused until acknowledged), and publishes
 ``wingman/drones/{id}/telemetry`` (:class:`Telemetry`) for every packet, and
 ``link: lost`` when navdata stops. Liveliness: ``gateway/{id}`` per drone.
 
@@ -23,6 +24,7 @@ import signal
 import socket
 import threading
 
+from services.gateway.configuration import DroneConfiguration, drone_settings
 from services.gateway.gateway import Gateway, serve
 from services.gateway.session import DroneSession
 from services.gateway.udp import SDK_AT_PORT, bind_udp, default_local_host, parse_bind
@@ -119,7 +121,12 @@ def run(args: argparse.Namespace) -> int:
         with Bus(zenoh_options(args, fleet.zenoh)) as bus:
             gateways: list[Gateway] = []
             for drone, address, at_sock, nav_sock in links:
-                session = DroneSession(drone.id, fleet.control.command_timeout_ms)
+                settings = drone_settings(drone.limits, fleet.airframe(drone.id))
+                session = DroneSession(
+                    drone.id,
+                    fleet.control.command_timeout_ms,
+                    configuration=DroneConfiguration(settings),
+                )
                 telemetry = bus.publisher(bus.keys.telemetry(drone.id))
                 gateway = Gateway(
                     session,

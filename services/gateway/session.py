@@ -7,7 +7,10 @@ passes the clocks in: ``now_mono_ns`` (``time.monotonic_ns()``) for every
 timer, ``now_wall_ns`` (``time.time_ns()``) for message stamps and for the
 age of a command's ``stamp_ns``.
 
-Every batch of AT commands is the owed one-shots (CONFIG, CTRL, FTRIM, COMWDG),
+On every link-up the drone is configured again (:mod:`~services.gateway.configuration`);
+a take-off is refused until that configuration is acknowledged.
+
+Every batch of AT commands is the owed one-shots (CONFIG_IDS + CONFIG, CTRL, FTRIM, COMWDG),
 then the held ``AT*REF`` (:mod:`~services.gateway.flight`), then the
 ``AT*PCMD`` of the command in force (:mod:`~services.gateway.commands`). A
 batch goes out at once on every new command and on navdata that calls for a
@@ -22,10 +25,11 @@ from dataclasses import dataclass, field
 from pydantic import ValidationError
 
 from services.gateway.commands import CommandSlot, pcmd_for
+from services.gateway.configuration import DroneConfiguration
 from services.gateway.flight import Flight
 from services.gateway.link import NavdataLink
 from services.gateway.telemetry import lost_telemetry, telemetry_from_navdata
-from shared.ardrone import AtSequencer, Pcmd, decode_navdata
+from shared.ardrone import AtSequencer, Config, Pcmd, decode_navdata
 from shared.ardrone.at import AtCommand
 from shared.errors import CodecError
 from shared.models import FlightCommand, Telemetry
@@ -53,6 +57,7 @@ class SessionStats:
     at_datagrams: int = 0
     encode_errors: int = 0
     link_losses: int = 0
+    refused_takeoffs: int = 0
 
 
 @dataclass(frozen=True)
@@ -80,6 +85,8 @@ class DroneSession:
         lost_repeat_s: while the link is down, repeat ``link: lost`` this often, s.
         link: the navdata link state machine (default settings if None).
         flight: the REF state machine (default settings if None).
+        configuration: the configuration sequence (the multiconfig ids and
+            navdata_demo only, if None).
     """
 
     def __init__(
@@ -91,6 +98,7 @@ class DroneSession:
         lost_repeat_s: float = 1.0,
         link: NavdataLink | None = None,
         flight: Flight | None = None,
+        configuration: DroneConfiguration | None = None,
     ) -> None:
         self.drone = drone
         self.period_ns = int(period_s * NS)
@@ -98,6 +106,9 @@ class DroneSession:
         self.slot = CommandSlot(int(command_timeout_ms * 1_000_000))
         self.link = link or NavdataLink()
         self.flight = flight or Flight()
+        self.configuration = configuration or DroneConfiguration(
+            [Config.of("general:navdata_demo", True)]
+        )
         self.stats = SessionStats()
         self.sequencer = AtSequencer()
         self.last_pcmd: Pcmd = Pcmd.hover()
@@ -121,7 +132,15 @@ class DroneSession:
         assert held is not None
         fresh = self.slot.is_fresh(held, now_mono_ns, now_wall_ns)
         extra: list[AtCommand] = []
-        if command.mode in ("takeoff", "land", "emergency", "reset"):
+        if command.mode == "takeoff" and self.configuration.state != "ok":
+            self.stats.refused_takeoffs += 1
+            log.warning(
+                "refusing take-off (seq %d): the drone's configuration is %s (%s)",
+                command.seq,
+                self.configuration.state,
+                self.configuration.key,
+            )
+        elif command.mode in ("takeoff", "land", "emergency", "reset"):
             if fresh or command.mode in ALWAYS_HONOURED:
                 extra = self.flight.on_mode(command.mode, now_mono_ns / NS)
             else:
@@ -151,10 +170,17 @@ class DroneSession:
         self.stats.navdata_packets += 1
         now_s = now_mono_ns / NS
         self._check_session()
-        extra = self.link.on_navdata(navdata, now_s)
+        self.link.on_navdata(navdata, now_s)
+        extra = self.configuration.on_navdata(navdata.state, now_s)
         extra += self.flight.on_state(navdata.state, now_s)
         try:
-            telemetry: Telemetry | None = telemetry_from_navdata(self.drone, navdata, now_wall_ns)
+            telemetry: Telemetry | None = telemetry_from_navdata(
+                self.drone,
+                navdata,
+                now_wall_ns,
+                config=self.configuration.state,
+                config_key=self.configuration.key,
+            )
         except (ValueError, ValidationError) as err:
             self.stats.bad_values += 1
             log.warning("navdata %d has unusable values: %s", navdata.sequence, err)
@@ -192,10 +218,11 @@ class DroneSession:
     # ------------------------------------------------------------------ output
 
     def _check_session(self) -> None:
-        """A new link session restarts the AT sequence numbers at 1."""
+        """A new link session restarts the AT sequence numbers at 1 and the configuration."""
         if self.link.session != self._session:
             self._session = self.link.session
             self.sequencer = AtSequencer()
+            self.configuration.restart()
 
     def current_pcmd(self, now_mono_ns: int, now_wall_ns: int) -> Pcmd:
         """The PCMD the command in force calls for (hover if none or stale)."""

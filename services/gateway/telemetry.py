@@ -21,6 +21,7 @@ import math
 
 from shared.ardrone import DroneState, Navdata
 from shared.models import Telemetry
+from shared.models.telemetry import ConfigState
 
 __all__ = ["lost_telemetry", "telemetry_from_navdata"]
 
@@ -29,8 +30,16 @@ def _finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
-def telemetry_from_navdata(drone: str, navdata: Navdata, stamp_ns: int) -> Telemetry:
-    """The :class:`Telemetry` (link ``ok``) of one decoded packet, received at ``stamp_ns``.
+def telemetry_from_navdata(
+    drone: str,
+    navdata: Navdata,
+    stamp_ns: int,
+    *,
+    config: ConfigState = "pending",
+    config_key: str | None = None,
+) -> Telemetry:
+    """The :class:`Telemetry` (link ``ok``) of one decoded packet, received at ``stamp_ns``,
+    with the state of the gateway's configuration of the drone.
 
     A bootstrap packet (no demo option) gives the state bits only.
 
@@ -47,6 +56,8 @@ def telemetry_from_navdata(drone: str, navdata: Navdata, stamp_ns: int) -> Telem
         "low_battery": bool(state & DroneState.VBAT_LOW),
         "com_watchdog": bool(state & DroneState.COM_WATCHDOG),
         "navdata_seq": navdata.sequence,
+        "config": config,
+        "config_key": config_key,
     }
     demo = navdata.demo
     if demo is not None:

@@ -8,18 +8,29 @@ like the AR.Drone 2.0 firmware as far as any SDK client can tell:
   executed is ignored, except 1, which restarts the count.
 * Navdata: any datagram on the navdata port (``01 00 00 00`` from the SDK)
   makes the drone stream navdata to that sender's address and port. Until
-  ``AT*CONFIG="general:navdata_demo","TRUE"`` it sends bootstrap packets
-  (header + checksum, ``NAVDATA_BOOTSTRAP``); then the demo option, at
-  ``navdata_rate_hz`` (15 Hz as the real drone in demo mode).
+  ``general:navdata_demo`` is configured it sends bootstrap packets (header +
+  checksum, ``NAVDATA_BOOTSTRAP``); ``TRUE`` sends the demo option at
+  ``navdata_rate_hz`` (15 Hz as the real drone in demo mode), ``FALSE`` full
+  navdata (the demo option and the others, neither mode bit) at
+  ``navdata_full_rate_hz`` (200 Hz).
 * ``AT*CONFIG`` sets the ``COMMAND`` (ACK) state bit; ``AT*CTRL=…,5,0`` clears it.
+  The AR.Drone 2.0 multiconfiguration: ``custom:session_id``, ``profile_id`` and
+  ``application_id`` (8 hex digits) switch the drone's ids; any other CONFIG is
+  executed (and acknowledged) only if the ``AT*CONFIG_IDS`` before it names the
+  current ids, or, with the default ids (``00000000``), if none came. Executed
+  keys are kept (:attr:`SimDrone.settings`: the configuration dump of TCP 5559);
+  those the simulator flies by are ``general:navdata_demo``,
+  ``control:altitude_max`` (mm: no climbing above it), ``control:euler_angle_max``
+  (rad), ``control:control_vz_max`` (mm/s) and ``control:control_yaw`` (rad/s).
 * ``AT*REF`` bit 9 (level): take off from landed, to about
   ``takeoff_altitude_m``; clear: land. Bit 8, on its rising edge, toggles the
   emergency state: motors cut (the drone drops), or, once on the ground,
   back to landed.
 * ``AT*PCMD``: flag bit 0 flies the four values, flag 0 hovers. With no AT
   command for ``hover_after_s`` (2 s) the drone hovers whatever the last PCMD.
-* ``COM_WATCHDOG`` is set after ``com_watchdog_ms`` without AT commands and
-  cleared by the next one (``AT*COMWDG`` included).
+* The com watchdog: ``COM_WATCHDOG`` is set after ``com_watchdog_ms`` without
+  AT commands, and only ``AT*COMWDG`` clears it (the SDK developer guide: "to
+  exit this mode, the client must send AT*COMWDG").
 
 No clock inside: the :class:`~services.sim.arena.Arena` passes its simulated
 time ``t`` (s) to :meth:`SimDrone.poll` and :meth:`SimDrone.step`.
@@ -31,6 +42,7 @@ import contextlib
 import logging
 import math
 import socket
+import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 from enum import Enum
@@ -41,6 +53,7 @@ from services.sim.dynamics import OFF, Setpoint, SimAirframe
 from shared.ardrone import (
     Comwdg,
     Config,
+    ConfigIds,
     ControlMode,
     Ctrl,
     CtrlState,
@@ -48,6 +61,7 @@ from shared.ardrone import (
     Ftrim,
     Navdata,
     NavdataDemo,
+    NavdataTag,
     Pcmd,
     PcmdMag,
     Ref,
@@ -79,6 +93,38 @@ TAKEOFF_TIMEOUT_S = 10.0
 TAKEOFF_GAIN = 1.2
 #: Most datagrams read from one socket per poll.
 MAX_READS = 256
+#: The multiconfiguration ids of a drone that has none (``DEFAULT_CONFIG_ID``).
+DEFAULT_ID = "00000000"
+#: The keys that switch the drone's multiconfiguration ids, in ConfigIds order.
+ID_KEYS = ("custom:session_id", "custom:profile_id", "custom:application_id")
+#: Firmware version the simulated drone reports (version.txt, general:num_version_soft).
+FIRMWARE_VERSION = "2.4.8"
+
+
+def default_settings(drone_id: str) -> dict[str, str]:
+    """The configuration of a drone fresh from the box (the firmware's defaults)."""
+    return {
+        "general:num_version_config": "1",
+        "general:num_version_mb": "34",
+        "general:num_version_soft": FIRMWARE_VERSION,
+        "general:drone_serial": f"SIM{drone_id}",
+        "general:ardrone_name": "My ARDrone",
+        "general:navdata_demo": "FALSE",
+        "general:navdata_options": "65537",
+        "general:com_watchdog": "2",
+        "control:altitude_max": "3000",
+        "control:altitude_min": "50",
+        "control:euler_angle_max": "0.2094395",
+        "control:control_vz_max": "700.0",
+        "control:control_yaw": "1.745329",
+        "control:outdoor": "FALSE",
+        "control:flight_without_shell": "FALSE",
+        "network:ssid_single_player": f"ardrone2_{drone_id}",
+        "network:wifi_mode": "0",
+        "custom:application_id": DEFAULT_ID,
+        "custom:profile_id": DEFAULT_ID,
+        "custom:session_id": DEFAULT_ID,
+    }
 
 
 class Phase(Enum):
@@ -105,6 +151,7 @@ class FirmwareStats:
     refs: int = 0
     ftrims: int = 0
     configs: int = 0
+    configs_ignored: int = 0
     comwdgs: int = 0
     emergency_toggles: int = 0
     sequence_resets: int = 0
@@ -145,6 +192,11 @@ class SimDrone:
         self.phase = Phase.LANDED
         self.battery_pct = float(self.firmware.battery_start_pct)
         self.demo = False
+        self.full_navdata = False
+        self.settings = default_settings(drone.id)
+        self.ids = ConfigIds(DEFAULT_ID, DEFAULT_ID, DEFAULT_ID)
+        self._next_ids: ConfigIds | None = None
+        self.altitude_max_m = 3.0
         self.command_ack = False
         self.com_watchdog = False
         self.client: tuple[str, int] | None = None
@@ -261,7 +313,6 @@ class SimDrone:
                 self.last_seq = seq
             self.stats.commands += 1
             self._last_at_t = t
-            self.com_watchdog = False
             self._execute(command)
 
     def _execute(self, command: AtCommand) -> None:
@@ -281,24 +332,47 @@ class SimDrone:
                 self.stats.hover_pcmds += 1
         elif isinstance(command, Ftrim):
             self.stats.ftrims += 1
+        elif isinstance(command, ConfigIds):
+            self._next_ids = command
         elif isinstance(command, Config):
-            self.stats.configs += 1
-            self.command_ack = True
-            self._configure(command.key, command.value)
+            ids, self._next_ids = self._next_ids, None
+            if self._accepts(command.key, command.value, ids):
+                self.stats.configs += 1
+                self.command_ack = True
+                self.settings[command.key] = command.value
+                self._configure(command.key, command.value)
+            else:
+                self.stats.configs_ignored += 1
         elif isinstance(command, Ctrl):
             if command.mode == ControlMode.ACK_CONTROL_MODE:
                 self.command_ack = False
         elif isinstance(command, Comwdg):
             self.stats.comwdgs += 1
+            self.com_watchdog = False
         else:
             self.stats.unknown_commands += 1
 
+    def _accepts(self, key: str, value: str, ids: ConfigIds | None) -> bool:
+        """Whether a CONFIG is executed, under the multiconfiguration rules."""
+        if key in ID_KEYS:
+            return len(value) == 8 and all(c in "0123456789abcdefABCDEF" for c in value)
+        if ids is None:
+            return self.ids == ConfigIds(DEFAULT_ID, DEFAULT_ID, DEFAULT_ID)
+        return ids == self.ids
+
     def _configure(self, key: str, value: str) -> None:
-        """The few configuration keys the simulator honours; the rest are ignored."""
+        """The configuration keys the simulator honours; the others are only kept."""
         dynamics = self.airframe.params
         number = _parse_float(value)
-        if key == "general:navdata_demo":
+        if key in ID_KEYS:
+            parts = [self.ids.session_id, self.ids.user_id, self.ids.application_id]
+            parts[ID_KEYS.index(key)] = value.lower()
+            self.ids = ConfigIds(*parts)
+        elif key == "general:navdata_demo":
             self.demo = value.strip().upper() == "TRUE"
+            self.full_navdata = not self.demo
+        elif key == "control:altitude_max" and number is not None and number > 0:
+            self.altitude_max_m = number / 1000.0
         elif key == "control:euler_angle_max" and number is not None and 0 < number <= 0.52:
             self.airframe.params = dynamics.model_copy(update={"euler_angle_max_rad": number})
         elif key == "control:control_vz_max" and number is not None and number > 0:
@@ -379,7 +453,10 @@ class SimDrone:
         if self.phase is Phase.FLYING:
             pcmd = self._pcmd
             if self.moving and pcmd is not None:
-                return Setpoint(True, True, pcmd.roll, pcmd.pitch, pcmd.gaz, pcmd.yaw)
+                gaz = pcmd.gaz
+                if gaz > 0 and self.airframe.altitude >= self.altitude_max_m:
+                    gaz = 0.0  # control:altitude_max: no climbing above it
+                return Setpoint(True, True, pcmd.roll, pcmd.pitch, gaz, pcmd.yaw)
             return Setpoint(motors=True)
         return OFF
 
@@ -398,7 +475,12 @@ class SimDrone:
         self._update_phase()
         if self.client is not None and self._t + _EPS >= self._next_navdata_t:
             self._send_navdata()
-            period = 1.0 / self.firmware.navdata_rate_hz
+            rate = (
+                self.firmware.navdata_full_rate_hz
+                if self.full_navdata
+                else self.firmware.navdata_rate_hz
+            )
+            period = 1.0 / rate
             self._next_navdata_t += period
             if self._next_navdata_t < self._t:
                 self._next_navdata_t = self._t + period
@@ -424,7 +506,10 @@ class SimDrone:
             state |= DroneState.FLY | DroneState.ALTITUDE
         if self.phase is Phase.EMERGENCY:
             state |= DroneState.EMERGENCY
-        state |= DroneState.NAVDATA_DEMO if self.demo else DroneState.NAVDATA_BOOTSTRAP
+        if self.demo:
+            state |= DroneState.NAVDATA_DEMO
+        elif not self.full_navdata:
+            state |= DroneState.NAVDATA_BOOTSTRAP
         if self.command_ack:
             state |= DroneState.COMMAND
         if self.com_watchdog:
@@ -436,14 +521,15 @@ class SimDrone:
         return DroneState(state)
 
     def navdata(self) -> Navdata:
-        """The packet the drone would send now (bootstrap until demo is configured).
+        """The packet the drone would send now (bootstrap until navdata_demo is configured;
+        full navdata adds :meth:`full_options` to the demo option).
 
         Demo fields use the AR.Drone's own signs: ``theta`` > 0 nose up, ``phi``
         > 0 right side down, ``psi`` > 0 clockwise, ``vx`` forward, ``vy`` right,
         ``vz`` down (mm/s); ``psi`` is minus the true world yaw.
         """
         state = self.drone_state()
-        if not self.demo:
+        if not (self.demo or self.full_navdata):
             return Navdata(state=state, sequence=self.navdata_seq)
         air = self.airframe
         forward, left, up = air.body_velocity()
@@ -460,9 +546,27 @@ class SimDrone:
         )
         return Navdata(state=state, sequence=self.navdata_seq, demo=demo)
 
+    def full_options(self) -> list[tuple[int, bytes]]:
+        """The options full navdata sends after the demo one: ``navdata_time_t`` (seconds
+        in the high 11 bits, microseconds in the low 21) and ``navdata_euler_angles_t``
+        (the accelerometers' theta and phi, mdeg)."""
+        seconds = int(self._t) & 0x7FF
+        micros = int((self._t % 1.0) * 1e6) & 0x1FFFFF
+        air = self.airframe.state
+        return [
+            (int(NavdataTag.TIME), struct.pack("<I", (seconds << 21) | micros)),
+            (
+                int(NavdataTag.EULER_ANGLES),
+                struct.pack(
+                    "<ff", -math.degrees(air.pitch) * 1000.0, math.degrees(air.roll) * 1000.0
+                ),
+            ),
+        ]
+
     def _send_navdata(self) -> None:
         self.navdata_seq = (self.navdata_seq + 1) & 0xFFFFFFFF
-        packet = encode_navdata(self.navdata())
+        options = self.full_options() if self.full_navdata else []
+        packet = encode_navdata(self.navdata(), options)
         if self._nav_sock is None or self.client is None:
             return
         try:

@@ -9,6 +9,8 @@ from pydantic import Field
 from shared.models.base import BodyId, Message, StampNs, Vec3
 
 LinkState = Literal["ok", "lost"]
+#: The gateway's configuration of the drone (``services/gateway/configuration.py``).
+ConfigState = Literal["pending", "ok", "failed"]
 
 
 class Telemetry(Message):
@@ -30,3 +32,12 @@ class Telemetry(Message):
     pitch: float = Field(default=0.0, description="rad, FLU (positive pitches the nose down)")
     yaw: float = Field(default=0.0, description="rad, CCW, the drone's own heading estimate")
     navdata_seq: int = Field(default=0, ge=0)
+    config: ConfigState = Field(
+        default="pending",
+        description="the gateway's configuration of the drone at this link-up: 'ok' once "
+        "every key is acknowledged, 'failed' after a key went unacknowledged a few times; "
+        "the gateway refuses take-off until 'ok'",
+    )
+    config_key: str | None = Field(
+        default=None, description="the key being configured, or the one that failed"
+    )

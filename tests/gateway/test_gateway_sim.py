@@ -152,7 +152,11 @@ def test_fly_forward_left_and_turn_then_hover_when_commands_stop(
 ) -> None:
     side, path = one
     with start_gateway(path, "d1", tmp_path / "gw.log", "--at-bind", "127.0.0.1:0"):
-        wait_for(lambda: side.last("d1") and side.last("d1").link == "ok", timeout=20, what="link")
+        wait_for(
+            lambda: side.last("d1") and side.last("d1").config == "ok",
+            timeout=20,
+            what="configured",
+        )
         assert not side.last("d1").flying
         side.take_off("d1")
         assert 0.85 <= side.last("d1").altitude_m <= 1.15
@@ -208,7 +212,11 @@ def test_emergency_drops_the_drone_and_reset_clears_it(
 ) -> None:
     side, path = one
     with start_gateway(path, "d1", tmp_path / "gw.log", "--at-bind", "127.0.0.1:0"):
-        wait_for(lambda: side.last("d1") and side.last("d1").link == "ok", timeout=20, what="link")
+        wait_for(
+            lambda: side.last("d1") and side.last("d1").config == "ok",
+            timeout=20,
+            what="configured",
+        )
         side.take_off("d1")
         side.send("d1", "emergency")
         wait_for(lambda: side.last("d1").emergency, what="emergency in telemetry")
@@ -226,7 +234,11 @@ def test_a_restarted_gateway_resets_the_sequence_and_keeps_control(
 ) -> None:
     side, path = one
     with start_gateway(path, "d1", tmp_path / "gw1.log", "--at-bind", "127.0.0.1:0"):
-        wait_for(lambda: side.last("d1") and side.last("d1").link == "ok", timeout=20, what="link")
+        wait_for(
+            lambda: side.last("d1") and side.last("d1").config == "ok",
+            timeout=20,
+            what="configured",
+        )
         side.take_off("d1")
         side.packets("d1", 20)  # the sequence numbers are now well above 1
     # A new process numbers from 1 again; the drone must accept it.
@@ -254,7 +266,7 @@ def test_three_drones_three_gateways(tmp_path: Path, zenoh_router: str, bus: Bus
         side = Fleetside(bus, drones)
         stack.callback(side.close)
         for d in drones:
-            wait_for(lambda d=d: side.last(d) and side.last(d).link == "ok", timeout=30, what=d)  # type: ignore[misc]  # mypy: a lambda with a default
+            wait_for(lambda d=d: side.last(d) and side.last(d).config == "ok", timeout=30, what=d)  # type: ignore[misc]  # mypy: a lambda with a default
         for d in drones:
             side.send(d, "takeoff")
         for d in drones:

@@ -106,16 +106,15 @@ def test_startup_sequence_telemetry_and_liveliness(
     gaps = [b[0] - a[0] for a, b in zip(fake.starts, fake.starts[1:], strict=False)]
     assert all(0.8 <= g <= 1.5 for g in gaps), gaps
     assert wait_for(lambda: any(t.link == "lost" for t in telemetry), what="link lost")
-    # Bootstrap packets: the gateway asks for demo navdata.
+    # Bootstrap packets: the gateway configures the drone, demo navdata among the rest
+    # (the sequence itself: tests/gateway/test_gateway_configuration.py).
     fake.state, fake.streaming = DroneState.NAVDATA_BOOTSTRAP, True
     config = Config("general:navdata_demo", "TRUE")
     wait_for(lambda: any(c == config for _, _, c in fake.commands()), what="CONFIG")
-    # The drone acknowledges; the gateway clears the ACK with CTRL 5.
-    fake.demo, fake.state = DEMO, DroneState.NAVDATA_DEMO | DroneState.COMMAND
     wait_for(lambda: any(c == Ctrl(5, 0) for _, _, c in fake.commands()), what="CTRL 5")
-    go_demo(fake)
+    fake.demo = DEMO
     ok = wait_for(
-        lambda: [t for t in telemetry if t.link == "ok" and t.battery_pct == 80],
+        lambda: [t for t in telemetry if t.config == "ok" and t.battery_pct == 80],
         what="ok telemetry",
     )
     assert ok[-1].pitch == pytest.approx(-0.0349, abs=1e-3)  # 2 deg nose up
@@ -166,8 +165,11 @@ def test_pcmd_signs_and_a_stale_command_hovers_within_300_ms(
 def test_takeoff_trim_emergency_reset_and_comwdg_on_the_wire(
     fake: FakeDrone, gateway: Path, bus: Bus
 ) -> None:
+    telemetry: list[Telemetry] = []
+    bus.subscribe(bus.keys.telemetry("d1"), Telemetry, telemetry.append)
     go_demo(fake, LANDED)
     wait_for(lambda: refs(fake), timeout=20, what="REF once navdata is known")
+    wait_for(lambda: telemetry and telemetry[-1].config == "ok", what="configured")
     assert not any(r.takeoff for _, r in refs(fake))
     send = commander(bus)
     since = send("takeoff")

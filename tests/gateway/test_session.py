@@ -50,6 +50,28 @@ def cmd(clock: Clock, mode: FlightMode = "move", u=(0.0, 0.0, 0.0, 0.0), age_ms:
     )
 
 
+def configure(session: DroneSession, clock: Clock, first: bytes = LANDED) -> list:
+    """Play a drone that acknowledges every CONFIG until the session is configured;
+    every command the session sent on the way, in order."""
+    sent: list = []
+    ack = False
+    data = first
+    for seq in range(2, 200):
+        _, at = session.on_datagram(data, *clock.now)
+        commands = decoded(at)
+        sent += commands
+        if session.configuration.state == "ok":
+            return sent
+        if any(isinstance(c, Config) for c in commands):
+            ack = True
+        elif Ctrl(5, 0) in commands:
+            ack = False
+        clock.advance(66)
+        state = DroneState.NAVDATA_DEMO | (DroneState.COMMAND if ack else DroneState(0))
+        data = encode_navdata(Navdata(state, seq, demo=NavdataDemo()))
+    raise AssertionError("the session never finished configuring")
+
+
 def decoded(datagrams: list[bytes]) -> list:
     return [c for d in datagrams for _, c in decode_datagram(d)]
 
@@ -93,13 +115,41 @@ def test_startup_sequence_start_config_ack() -> None:
     clock.advance(500)
     assert session.tick(*clock.now).send_start
     telemetry, at = session.on_datagram(BOOT, *clock.now)
-    assert telemetry is not None and telemetry.link == "ok"
-    assert decoded(at)[0] == Config("general:navdata_demo", "TRUE")
-    acked = encode_navdata(
-        Navdata(DroneState.NAVDATA_DEMO | DroneState.COMMAND, 2, demo=NavdataDemo())
-    )
+    assert telemetry is not None and telemetry.link == "ok" and telemetry.config == "pending"
+    assert telemetry.config_key == "custom:session_id"
+    ids = session.configuration.ids
+    assert decoded(at)[:2] == [ids, Config("custom:session_id", ids.session_id)]
+    acked = encode_navdata(Navdata(DroneState.NAVDATA_BOOTSTRAP | DroneState.COMMAND, 2))
     _, at = session.on_datagram(acked, *clock.now)
     assert decoded(at)[0] == Ctrl(5, 0)
+    sent = configure(session, clock)
+    configs = [c.key for c in sent if isinstance(c, Config)]
+    assert configs == [
+        "custom:profile_id",
+        "custom:application_id",
+        "general:navdata_demo",
+    ]
+    telemetry, _ = session.on_datagram(LANDED, *clock.now)
+    assert telemetry is not None and telemetry.config == "ok" and telemetry.config_key is None
+
+
+def test_takeoff_is_refused_until_configured_and_again_after_a_link_loss() -> None:
+    clock, session = Clock(), DroneSession("d1", 300)
+    session.on_datagram(LANDED, *clock.now)
+    out = session.on_command(cmd(clock, "takeoff"), *clock.now)
+    assert not any(c == Ref(takeoff=True) for c in decoded(out))
+    assert session.stats.refused_takeoffs == 1
+    configure(session, clock)
+    out = session.on_command(cmd(clock, "takeoff", seq=2), *clock.now)
+    assert Ref(takeoff=True) in decoded(out)
+    out = session.on_command(cmd(clock, "land", seq=3), *clock.now)
+    clock.advance(600)
+    assert session.tick(*clock.now).telemetry.link == "lost"  # type: ignore[union-attr]
+    telemetry, _ = session.on_datagram(LANDED, *clock.now)
+    assert telemetry is not None and telemetry.config == "pending"  # configured again
+    out = session.on_command(cmd(clock, "takeoff", seq=4), *clock.now)
+    assert not any(c == Ref(takeoff=True) for c in decoded(out))
+    assert session.stats.refused_takeoffs == 2
 
 
 def test_lost_link_publishes_lost_and_restarts_sequence_numbers_at_one() -> None:
@@ -129,7 +179,7 @@ def test_lost_link_publishes_lost_and_restarts_sequence_numbers_at_one() -> None
 
 def test_takeoff_trims_in_the_same_datagram_before_ref() -> None:
     clock, session = Clock(), DroneSession("d1", 300)
-    session.on_datagram(LANDED, *clock.now)
+    configure(session, clock)
     out = session.on_command(cmd(clock, "takeoff"), *clock.now)
     assert len(out) == 1
     assert decoded(out) == [Ftrim(), Ref(takeoff=True), Pcmd.hover()]
@@ -138,7 +188,7 @@ def test_takeoff_trims_in_the_same_datagram_before_ref() -> None:
 
 def test_stale_takeoff_is_dropped_but_stale_land_and_emergency_are_honoured() -> None:
     clock, session = Clock(), DroneSession("d1", 300)
-    session.on_datagram(LANDED, *clock.now)
+    configure(session, clock)
     assert Ref(takeoff=False) in decoded(
         session.on_command(cmd(clock, "takeoff", age_ms=500), *clock.now)
     )

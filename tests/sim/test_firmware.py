@@ -16,10 +16,12 @@ from shared.ardrone import (
     NAVDATA_START,
     Comwdg,
     Config,
+    ConfigIds,
     Ctrl,
     CtrlState,
     DroneState,
     Navdata,
+    NavdataTag,
     Pcmd,
     Ref,
 )
@@ -217,3 +219,66 @@ def test_low_battery_reports_vbat_low_and_refuses_take_off(tmp_path: Path) -> No
             nd = client.packets(8)[-1]
         assert nd is not None and nd.state & DroneState.VBAT_LOW
         assert major(nd) is CtrlState.LANDED and arena.drone("d1").phase is Phase.LANDED
+
+
+def test_multiconfig_ids_gate_every_config_but_the_id_switches(
+    arena: Arena, client: RawClient
+) -> None:
+    drone = arena.drone("d1")
+    ours = ConfigIds("0a0b0c0d", "01020304", "a1b2c3d4")
+    client.start()
+    client.wait(lambda nd: True, what="navdata")
+    # Default ids: a plain CONFIG (no CONFIG_IDS) is executed, as for pre-2.0 clients.
+    client.send(Config("control:altitude_max", "2500"))
+    client.wait(lambda nd: nd.state & DroneState.COMMAND, what="ACK of a plain CONFIG")
+    client.send(Ctrl(5, 0))
+    client.wait(lambda nd: not nd.state & DroneState.COMMAND, what="ACK cleared")
+    assert drone.settings["control:altitude_max"] == "2500" and drone.altitude_max_m == 2.5
+    # Switch to our ids, each switch behind our CONFIG_IDS.
+    for key, value in zip(
+        ("custom:session_id", "custom:profile_id", "custom:application_id"),
+        (ours.session_id, ours.user_id, ours.application_id),
+        strict=True,
+    ):
+        client.send(ours, Config(key, value))
+        client.wait(lambda nd: nd.state & DroneState.COMMAND, what=f"ACK of {key}")
+        client.send(Ctrl(5, 0))
+        client.wait(lambda nd: not nd.state & DroneState.COMMAND, what="ACK cleared")
+    assert drone.ids == ours
+    # Now a CONFIG without our ids (or with others) is ignored: no ACK, no effect.
+    ignored = drone.stats.configs_ignored
+    client.send(Config("general:navdata_demo", "TRUE"))
+    client.send(
+        ConfigIds("00000000", "00000000", "00000000"), Config("general:navdata_demo", "TRUE")
+    )
+    packets = client.packets(5)
+    assert not any(nd.state & DroneState.COMMAND for nd in packets)
+    assert all(nd.demo is None for nd in packets)
+    assert drone.stats.configs_ignored == ignored + 2
+    client.send(ours, Config("general:navdata_demo", "TRUE"))
+    client.wait(lambda nd: nd.demo is not None and nd.state & DroneState.COMMAND, what="demo")
+
+
+def test_navdata_demo_false_sends_full_navdata_at_200_hz(client: RawClient) -> None:
+    client.start()
+    client.wait(lambda nd: True, what="navdata")
+    client.send(Config("general:navdata_demo", "FALSE"))
+    full = client.wait(lambda nd: nd.demo is not None, what="full navdata")
+    assert not full.state & (DroneState.NAVDATA_DEMO | DroneState.NAVDATA_BOOTSTRAP)
+    assert full.unknown_options == (NavdataTag.TIME, NavdataTag.EULER_ANGLES)
+    start = len(client.received)
+    client.packets(100)
+    times = [t for t, _ in client.received[start : start + 100]]
+    assert 120 <= 99 / (times[-1] - times[0]) <= 260  # 200 Hz, with slack for a loaded host
+    client.send(Config("general:navdata_demo", "TRUE"))
+    demo = client.wait(lambda nd: nd.state & DroneState.NAVDATA_DEMO, what="demo again")
+    assert demo.unknown_options == () and demo.demo is not None
+
+
+def test_only_comwdg_clears_the_com_watchdog(arena: Arena, client: RawClient) -> None:
+    demo_mode(client)
+    client.wait(lambda nd: nd.state & DroneState.COM_WATCHDOG, what="COM_WATCHDOG")
+    client.send(Pcmd.hover(), Ref(takeoff=False))
+    assert all(nd.state & DroneState.COM_WATCHDOG for nd in client.packets(3))
+    client.send(Comwdg())
+    client.wait(lambda nd: not nd.state & DroneState.COM_WATCHDOG, what="COMWDG clears it")

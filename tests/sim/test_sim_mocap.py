@@ -81,7 +81,7 @@ def test_mocap_sees_the_simulated_drone_fly_and_the_pointer_move(
         )
         assert -1.0 <= moving.position[0] <= 0.0 and moving.position[1:] == pytest.approx((0, 1))
         # Fly: the take-off is seen by mocap.
-        wait_for(lambda: telemetry and telemetry[-1].link == "ok", timeout=20, what="link")
+        wait_for(lambda: telemetry and telemetry[-1].config == "ok", timeout=20, what="configured")
         pub = bus.publisher(bus.keys.command("d1"), block=True)
         pub.put(
             FlightCommand(drone="d1", seq=1, stamp_ns=time.time_ns(), mode="takeoff", source="t")

@@ -16,6 +16,9 @@ import yaml
 from shared.ardrone import (
     NAVDATA_START,
     AtSequencer,
+    Config,
+    ControlMode,
+    Ctrl,
     DroneState,
     Navdata,
     NavdataDemo,
@@ -38,9 +41,11 @@ def write_fleet(
     sim: dict[str, Any] | None = None,
     control: dict[str, Any] | None = None,
     extra: dict[str, Any] | None = None,
+    drone_extra: dict[str, Any] | None = None,
     name: str = "fleet.yaml",
 ) -> tuple[Path, Fleet]:
-    """A fleet file with ``drones`` drones on fresh loopback addresses and a pointer."""
+    """A fleet file with ``drones`` drones on fresh loopback addresses and a pointer
+    (``drone_extra``: more fields of every drone, e.g. ``limits``)."""
     addresses = loopback_block(drones)
     yaws = list(yaws_deg) if yaws_deg is not None else [0.0] * drones
     data: dict[str, Any] = {
@@ -49,6 +54,7 @@ def write_fleet(
                 "id": f"d{i + 1}",
                 "address": address,
                 "start": {"position": [0.0, 2.0 * i, 0.0], "yaw_deg": yaws[i]},
+                **(drone_extra or {}),
             }
             for i, address in enumerate(addresses)
         ],
@@ -169,8 +175,12 @@ class Received:
 class FakeDrone:
     """A scripted drone on real UDP: records AT datagrams, sends navdata on demand.
 
-    ``state`` and ``demo`` are what :meth:`send_navdata` sends; with
-    ``streaming`` set it sends them at ``rate_hz`` to whoever sent a start packet.
+    ``state``, ``demo`` and ``options`` (more navdata options, as in full-navdata
+    mode) are what :meth:`send_navdata` sends; with ``streaming`` set it sends them
+    at ``rate_hz`` to whoever sent a start packet. With ``acknowledges``, an
+    ``AT*CONFIG`` sets the command-ACK bit in what it sends and ``AT*CTRL`` mode 5
+    clears it; with ``follows_navdata_demo``, once ``general:navdata_demo`` is
+    ``TRUE`` it sends demo packets (NAVDATA_DEMO, the demo option, no other options).
     """
 
     address: str
@@ -180,6 +190,11 @@ class FakeDrone:
     demo: NavdataDemo | None = None
     rate_hz: float = 15.0
     streaming: bool = False
+    options: list[tuple[int, bytes]] = field(default_factory=list)
+    acknowledges: bool = True
+    follows_navdata_demo: bool = True
+    ack: bool = False
+    navdata_demo: bool = False
     at_log: list[Received] = field(default_factory=list)
     starts: list[tuple[float, tuple[str, int]]] = field(default_factory=list)
     client: tuple[str, int] | None = None
@@ -211,6 +226,13 @@ class FakeDrone:
             commands, errors = decode_datagram_lenient(data)
             with self._lock:
                 self.at_log.append(Received(time.monotonic(), sender, commands, len(errors)))
+                for _, command in commands:
+                    if isinstance(command, Config):
+                        self.ack = self.ack or self.acknowledges
+                        if command.key == "general:navdata_demo" and self.acknowledges:
+                            self.navdata_demo = command.value == "TRUE"
+                    elif isinstance(command, Ctrl) and command.mode == ControlMode.ACK_CONTROL_MODE:
+                        self.ack = False
 
     def _nav_loop(self) -> None:
         while not self._stop.is_set():
@@ -234,7 +256,13 @@ class FakeDrone:
             return
         if raw is None:
             self.sequence += 1
-            raw = encode_navdata(Navdata(self.state, self.sequence, demo=self.demo))
+            state, demo, options = self.state, self.demo, self.options
+            if self.navdata_demo and self.follows_navdata_demo:
+                state = (state & ~DroneState.NAVDATA_BOOTSTRAP) | DroneState.NAVDATA_DEMO
+                demo, options = demo or NavdataDemo(), []
+            if self.ack:
+                state |= DroneState.COMMAND
+            raw = encode_navdata(Navdata(state, self.sequence, demo=demo), options)
         with contextlib.suppress(OSError):
             self.nav.sendto(raw, self.client)
 

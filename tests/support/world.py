@@ -312,10 +312,11 @@ class World:
         )
         self.wait(
             lambda: all(
-                (t := self.telemetry.get(d.id)) is not None and t.link == "ok" for d in self.drones
+                (t := self.telemetry.get(d.id)) is not None and t.config == "ok"
+                for d in self.drones
             ),
             30,
-            "every gateway's navdata link",
+            "every gateway's navdata link and configuration",
         )
         self.wait(
             lambda: all(self.statuses.get(d) for d in self.controlled),

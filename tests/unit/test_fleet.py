@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import pytest
@@ -98,3 +99,28 @@ def test_a_drones_airframe_is_the_one_the_simulator_flies(tmp_path: Path) -> Non
     assert load_fleet(DEFAULT_FLEET_PATH).airframe("d3") == Airframe()
     with pytest.raises(KeyError, match="known: d1, d2"):
         fleet.airframe("d9")
+
+
+def test_a_drones_flight_limits_replace_its_airframes_limits(tmp_path: Path) -> None:
+    fleet = load_fleet(
+        write(
+            tmp_path,
+            "drones:\n"
+            "  - {id: d1, address: 127.0.1.1, limits: {euler_angle_max_deg: 15, vz_max_m_s: 1.0,"
+            " yaw_rate_max_deg_s: 120, altitude_max_m: 2, hull: outdoor}}\n"
+            "  - {id: d2, address: 127.0.1.2}\n"
+            "sim:\n"
+            "  overrides: {d1: {dynamics: {vz_max_m_s: 0.5, dead_time_ms: 130}}}\n",
+        )
+    )
+    assert fleet.airframe("d1") == Airframe(
+        euler_angle_max_rad=math.radians(15), vz_max_m_s=1.0, yaw_rate_max_deg_s=120.0,
+        dead_time_ms=130.0,
+    )  # fmt: skip
+    assert fleet.airframe("d2") == Airframe()
+    assert fleet.drone("d2").limits.altitude_max_m == 3.0  # the firmware's default
+    for bad in ("euler_angle_max_deg: 45", "vz_max_m_s: 5", "altitude_max_m: 0.1", "hull: x"):
+        with pytest.raises(ConfigError):
+            load_fleet(
+                write(tmp_path, f"drones:\n  - {{id: d1, address: 127.0.1.1, limits: {{{bad}}}}}\n")
+            )
