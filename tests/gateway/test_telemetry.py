@@ -45,6 +45,15 @@ def test_units_and_signs_of_a_demo_packet() -> None:
     assert t.velocity_body == pytest.approx((0.5, -0.25, 0.1))
 
 
+@pytest.mark.parametrize(("vz_mm_s", "up_m_s"), [(-300.0, 0.3), (450.0, -0.45), (0.0, 0.0)])
+def test_navdata_vz_is_down_positive_and_telemetry_up_positive(
+    vz_mm_s: float, up_m_s: float
+) -> None:
+    """The drone's z is down (ardrone_autonomy's odometry: linear.z = -vz / 1000)."""
+    navdata = Navdata(DroneState.NAVDATA_DEMO, 1, demo=NavdataDemo(vz=vz_mm_s))
+    assert telemetry_from_navdata("d1", navdata, 1).velocity_body[2] == pytest.approx(up_m_s)
+
+
 def test_bootstrap_packet_gives_state_bits_only() -> None:
     t = telemetry_from_navdata("d2", Navdata(DroneState.EMERGENCY, 1), 5)
     assert t.emergency and t.altitude_m == 0.0 and t.ctrl_state == 0

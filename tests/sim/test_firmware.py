@@ -282,3 +282,19 @@ def test_only_comwdg_clears_the_com_watchdog(arena: Arena, client: RawClient) ->
     assert all(nd.state & DroneState.COM_WATCHDOG for nd in client.packets(3))
     client.send(Comwdg())
     client.wait(lambda nd: not nd.state & DroneState.COM_WATCHDOG, what="COMWDG clears it")
+
+
+def test_a_climbing_drone_reports_negative_vz_down_positive(
+    arena: Arena, client: RawClient
+) -> None:
+    """navdata vz is positive down (ardrone_autonomy: FLU linear.z = -vz); docs/protocol.md."""
+    demo_mode(client)
+    take_off(client)
+    with piloting(client, Ref(takeoff=True), Pcmd(True, 0.0, 0.0, 0.8, 0.0)):
+        climbing = client.wait(
+            lambda nd: nd.demo is not None and nd.demo.vz < -200.0, what="vz < -0.2 m/s"
+        )
+        later = client.wait(lambda nd: nd.demo is not None and nd.demo.vz < -200.0)
+    assert climbing.demo is not None and later.demo is not None
+    assert later.demo.altitude > climbing.demo.altitude  # vz < 0 while the altitude rises
+    assert arena.drone("d1").airframe.state.velocity[2] > 0.2  # truth: up
