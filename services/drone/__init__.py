@@ -1,0 +1,1 @@
+"""``wingman drone``: set up and inspect real AR.Drones (station mode, info)."""
