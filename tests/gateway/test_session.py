@@ -144,7 +144,7 @@ def test_takeoff_is_refused_until_configured_and_again_after_a_link_loss() -> No
     assert Ref(takeoff=True) in decoded(out)
     out = session.on_command(cmd(clock, "land", seq=3), *clock.now)
     clock.advance(600)
-    assert session.tick(*clock.now).telemetry.link == "lost"  # type: ignore[union-attr]
+    assert session.tick(*clock.now).telemetry.link == "lost"
     telemetry, _ = session.on_datagram(LANDED, *clock.now)
     assert telemetry is not None and telemetry.config == "pending"  # configured again
     out = session.on_command(cmd(clock, "takeoff", seq=4), *clock.now)
