@@ -43,9 +43,9 @@ ROLES: dict[str, tuple[str, str]] = {
     "formation": ("services.client.formation", "set, list or clear formations through the API"),
     "status": ("services.client.status", "show the fleet as a table, through the API"),
     "takeoff": ("services.client.command", "tell drones to take off, through the API"),
-    "land": ("services.client.command", "tell drones (or --all) to land, through the API"),
+    "land": ("services.client.command", "tell drones (or --all) to land, via the API or --direct"),
     "hover": ("services.client.command", "tell drones (or --all) to hover, through the API"),
-    "emergency": ("services.client.command", "cut the motors of drones (or --all), via the API"),
+    "emergency": ("services.client.command", "cut drones' motors, via the API or --direct"),
     "reset": ("services.client.command", "reset drones' emergency state, through the API"),
     "mocap": ("services.mocap.main", "read motion capture, publish gated body poses"),
     "record": ("services.record.main", "record every key to an MCAP file"),
@@ -53,6 +53,7 @@ ROLES: dict[str, tuple[str, str]] = {
     "replay": ("services.replay.main", "republish a recording on its keys, with its timing"),
     "report": ("services.report.main", "plot a recording: trajectories, errors, an HTML page"),
     "controller": ("services.controller.main", "fly one drone in formation behind its master"),
+    "drone": ("services.drone.main", "set up a real AR.Drone: station mode over telnet"),
     "fleet": ("services.fleet.main", "write a fleet file of N simulated drones (and its plan)"),
 }
 
