@@ -46,6 +46,8 @@ SOURCES = (*LIBMOTIONCAPTURE_SOURCES, "replay")
 EXPRESS = False
 STATUS_PERIOD_S = 1.0
 LOG_PERIOD_S = 10.0
+#: How long a stop waits for the source's reader to end (it does within a frame).
+READER_JOIN_S = 1.0
 
 
 def _option(text: str) -> tuple[str, str]:
@@ -163,15 +165,21 @@ def run(args: argparse.Namespace) -> int:
             try:
                 if source.open(stop):
                     for frame in source.frames(stop):
+                        if stop.is_set():
+                            break
                         ingestor.ingest(frame.bodies, frame.recv_ns)
             except Exception:
-                log.exception("mocap source %s failed", mocap.source)
+                if stop.is_set():  # a frame that met the session closing: a normal stop
+                    log.debug("mocap source %s stopped mid-frame", mocap.source, exc_info=True)
+                else:
+                    log.exception("mocap source %s failed", mocap.source)
             finally:
                 done.set()
 
-        # A daemon: libmotioncapture's waitForNextFrame cannot be interrupted, so on
-        # shutdown this thread is abandoned (it holds no lock while it waits).
-        threading.Thread(target=read, name="mocap-source", daemon=True).start()
+        # A daemon: libmotioncapture's waitForNextFrame cannot be interrupted, so a
+        # reader that no frame wakes is abandoned at exit (it holds no lock while it waits).
+        reader = threading.Thread(target=read, name="mocap-source", daemon=True)
+        reader.start()
         log.info(
             "mocap %s at %s, up axis %s, %d bodies: %s",
             mocap.source,
@@ -182,6 +190,12 @@ def run(args: argparse.Namespace) -> int:
         )
         watch(ingestor, status_pub, stop, done, mocap.stale_after_ms / 1000.0)
         status_pub.put(ingestor.status(time.time_ns()))
+        # While frames stream the reader sees the stop within a frame: let it end before
+        # the session closes (its put would fail) and before the interpreter exits (a
+        # reader that wakes then aborts the process: "terminate called ...", SIGABRT).
+        reader.join(READER_JOIN_S)
+        if reader.is_alive():
+            log.info("no frame for %.1f s: leaving the mocap source's reader", READER_JOIN_S)
     log.info("mocap stopped after %d frames", ingestor.frames)
     return 0
 

@@ -79,6 +79,7 @@ class Arena:
     poses: Poses
     bus: Bus
     tmp_path: Path
+    mocap: subprocess.Popen[bytes]
 
     def wait_tracked(
         self, body: str, check: Callable[[BodyPose], bool] = lambda p: True, timeout: float = 15
@@ -138,7 +139,7 @@ def arena(
             zenoh_router,
             *server_args,
         )
-        with running(mocap_cmd, log=tmp_path / "mocap.log"):
+        with running(mocap_cmd, log=tmp_path / "mocap.log") as mocap:
             # Ingestion is up (and pinging the command port) before the server starts,
             # so server-time scripts line up with the test.
             wait_for(
@@ -147,7 +148,7 @@ def arena(
                 what="mocap liveliness",
             )
             with running(server_cmd, log=tmp_path / "natnet.log"):
-                yield Arena(fleet, command_port, data_port, poses, bus, tmp_path)
+                yield Arena(fleet, command_port, data_port, poses, bus, tmp_path, mocap)
 
     yield start
 

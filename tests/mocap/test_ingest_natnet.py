@@ -7,6 +7,7 @@ service as processes, on its own UDP ports.
 from __future__ import annotations
 
 import math
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -81,6 +82,20 @@ def test_published_poses_match_the_fed_truth(
         assert set(status.tracked) == set(START)
         assert 80 < status.rate_hz < 160, status
         assert a.bus.alive_now(a.bus.keys.alive("mocap", "*")) == ["wingman/alive/mocap/optitrack"]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "Ctrl-C"])
+def test_a_stop_while_frames_stream_logs_no_error(arena, sig: signal.Signals) -> None:
+    """Issue 15: a normal stop logged "mocap source optitrack failed" (a put on the closed
+    session) or aborted ("terminate called", SIGABRT) as the reader woke during exit."""
+    with arena() as a:
+        a.wait_tracked("d1")
+        a.mocap.send_signal(sig)
+        assert a.mocap.wait(10) == 0, a.logs()
+        log = (a.tmp_path / "mocap.log").read_text()
+        for bad in ("ERROR", "WARNING", "Traceback", "terminate called"):
+            assert bad not in log, a.logs()
+        assert "mocap stopped after" in log
 
 
 def test_each_world_axis_comes_back_as_itself(arena) -> None:
