@@ -66,8 +66,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--project-directory",
         type=Path,
-        help="where the services run (recordings go to its parent's runs/); "
-        "default: the checkout's deploy/",
+        help="where the services run (default: the checkout's deploy/)",
+    )
+    parser.add_argument(
+        "--runs-dir",
+        type=Path,
+        help="where the recording goes (default ./runs of the directory the demo runs in)",
     )
 
 
@@ -81,6 +85,8 @@ def run(args: argparse.Namespace) -> int:
         up += ["--log-dir", str(args.log_dir)]
     if args.project_directory:
         up += ["--project-directory", str(args.project_directory)]
+    if args.runs_dir:
+        up += ["--runs-dir", str(args.runs_dir)]
     if args.api_url is None:
         args.api_url = f"http://127.0.0.1:{fleet.api.port}"
     if headless_s is not None:

@@ -45,7 +45,12 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.output) if args.output else None
     try:
         if args.docker:
-            _, plan = load_plan(args, python="python", fleet_as=docker.CONTAINER_FLEET)
+            _, plan = load_plan(
+                args,
+                python="python",
+                fleet_as=docker.CONTAINER_FLEET,
+                runs_dir_as=docker.CONTAINER_RUNS,
+            )
             context = args.context or docker.relative_context(out)
             document = docker.to_docker(
                 plan, context=context, connect=connect_endpoints(args), grace=args.grace

@@ -411,7 +411,7 @@ def strings_of(service: Service) -> list[tuple[tuple[str | int, ...], str]]:
 def _check_substitutions(compose: ComposeFile, environ: Mapping[str, str]) -> list[Problem]:
     problems: list[Problem] = []
     for name, service in compose.model.services.items():
-        allowed = {"api_url", "fleet", "prefix", "python"}
+        allowed = {"api_url", "fleet", "prefix", "python", "runs_dir"}
         if service.x_wingman.per_drone:
             allowed.add("drone")
         for sub, text in strings_of(service):

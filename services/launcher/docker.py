@@ -4,7 +4,8 @@ One image, ``wingman:latest``, built from ``deploy/docker/Dockerfile``; every
 service (per-drone ones expanded) runs in it with ``network_mode: host`` (the
 drones are UDP peers on the host's networks and Zenoh uses explicit
 endpoints) and ``init: true`` (so SIGTERM reaches the Python process). The
-fleet file is mounted read-only at ``/etc/wingman/fleet.yaml``. Healthchecks
+fleet file is mounted read-only at ``/etc/wingman/fleet.yaml``, and the runs
+directory (``${runs_dir}``) at ``/var/lib/wingman/runs`` where a service writes to it. Healthchecks
 become commands: ``curl`` for ``http``, ``wingman health --liveliness`` for
 Zenoh tokens; ``depends_on`` conditions and restart policies carry over.
 """
@@ -21,6 +22,7 @@ from services.launcher.expand import HealthSpec, Plan
 
 IMAGE = "wingman:latest"
 CONTAINER_FLEET = "/etc/wingman/fleet.yaml"
+CONTAINER_RUNS = "/var/lib/wingman/runs"
 APP_DIR = "/app"
 DOCKERFILE = "deploy/docker/Dockerfile"
 
@@ -77,9 +79,9 @@ def to_docker(
 ) -> dict[str, Any]:
     """The docker compose document for ``plan``.
 
-    ``plan`` should be expanded with ``${python}`` as ``python`` and ``${fleet}``
-    as :data:`CONTAINER_FLEET`; ``context`` is the build context as the output
-    file will see it.
+    ``plan`` should be expanded with ``${python}`` as ``python``, ``${fleet}``
+    as :data:`CONTAINER_FLEET` and ``${runs_dir}`` as :data:`CONTAINER_RUNS`;
+    ``context`` is the build context as the output file will see it.
     """
     services: dict[str, Any] = {}
     for spec in plan.services.values():
@@ -108,8 +110,13 @@ def to_docker(
             svc["depends_on"] = {d: {"condition": c} for d, c in spec.depends_on.items()}
         if spec.health is not None:
             svc["healthcheck"] = healthcheck(spec.health, connect)
+        volumes = []
         if spec.uses_fleet and plan.fleet:
-            svc["volumes"] = [f"{_escape(plan.fleet)}:{CONTAINER_FLEET}:ro"]
+            volumes.append(f"{_escape(plan.fleet)}:{CONTAINER_FLEET}:ro")
+        if spec.uses_runs_dir and plan.runs_dir:
+            volumes.append(f"{_escape(plan.runs_dir)}:{CONTAINER_RUNS}")
+        if volumes:
+            svc["volumes"] = volumes
         services[spec.name] = svc
     return {"name": plan.project, "services": services}
 

@@ -77,6 +77,7 @@ class ServiceSpec:
     stop_grace_period: float | None
     uses_fleet: bool
     line: int | None
+    uses_runs_dir: bool = False  # its command or environment names ${runs_dir}
 
 
 @dataclass
@@ -92,6 +93,14 @@ class Plan:
     drones: tuple[str, ...]
     services: dict[str, ServiceSpec]
     dropped: list[tuple[str, str]] = field(default_factory=list)  # (service, dependency)
+    runs_dir: str | None = None  # ${runs_dir}: where recordings go, absolute
+
+    @property
+    def records_to(self) -> str | None:
+        """Where the graph's recordings go: ``runs_dir`` if a service writes there."""
+        if self.runs_dir and any(s.uses_runs_dir for s in self.services.values()):
+            return self.runs_dir
+        return None
 
     def dependents(self, name: str) -> list[str]:
         """Services that depend on ``name``."""
@@ -124,6 +133,7 @@ class Plan:
             self.drones,
             services,
             [d for d in self.dropped if d[0] in keep],
+            self.runs_dir,
         )
 
 
@@ -280,6 +290,7 @@ def expand(
         drones=tuple(drones),
         services=_ordered(specs),
         dropped=dropped,
+        runs_dir=variables.get("runs_dir"),
     )
 
 
@@ -344,6 +355,7 @@ def _expand_one(
     if service.x_wingman.restart is not None:
         limits = limits.model_copy(update=service.x_wingman.restart.model_dump(exclude_unset=True))
     uses_fleet = any(interpolate.uses(text, "fleet") for _, text in strings_of(service))
+    uses_runs_dir = any(interpolate.uses(text, "runs_dir") for _, text in strings_of(service))
     return ServiceSpec(
         name=name,
         template=template,
@@ -359,6 +371,7 @@ def _expand_one(
         stop_grace_period=service.stop_grace_period,
         uses_fleet=uses_fleet,
         line=compose.line("services", template),
+        uses_runs_dir=uses_runs_dir,
     )
 
 

@@ -3,8 +3,8 @@
 Forms: ``$name`` and ``${name}``; ``${name:-default}`` (default if unset or
 empty), ``${name-default}`` (default if unset), ``${name:?message}`` and
 ``${name?message}`` (error if unset/empty or unset); ``$$`` is a literal ``$``.
-Names are looked up in the launcher's own variables (``drone``, ``fleet``,
-``prefix``, ``python``) first, then in the environment. Unlike docker compose,
+Names are looked up in the launcher's own variables (``api_url``, ``drone``,
+``fleet``, ``prefix``, ``python``, ``runs_dir``) first, then in the environment. Unlike docker compose,
 an unset name with no default is an error, not an empty string: a typo in a
 flight setup should stop the launch, not run a service with a missing argument.
 """
@@ -26,7 +26,7 @@ _TOKEN = re.compile(
 _BRACED = re.compile(r"(?P<name>[A-Za-z_][A-Za-z0-9_]*)(?:(?P<op>:-|-|:\?|\?)(?P<arg>.*))?\Z", re.S)
 
 #: Names the launcher defines itself.
-LAUNCHER_VARIABLES = ("api_url", "drone", "fleet", "prefix", "python")
+LAUNCHER_VARIABLES = ("api_url", "drone", "fleet", "prefix", "python", "runs_dir")
 
 
 class InterpolationError(WingmanError):

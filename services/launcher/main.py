@@ -3,6 +3,8 @@
 Services start in dependency order, each once its dependencies are started or
 healthy; their output is shown with their names and kept per service in the
 run-state directory (``wingman logs``); ``wingman ps`` shows their state.
+Once every service runs and has passed its healthcheck, one line says so: the
+API's URL and its /docs, where recordings go, and how to stop.
 Ctrl-C, SIGTERM or ``wingman down`` stop the graph in reverse order; unless
 ``--sim``, the API is first asked to land every drone. A second Ctrl-C kills.
 
@@ -17,6 +19,7 @@ import asyncio
 import functools
 import logging
 import os
+import shlex
 import signal
 import sys
 import time
@@ -29,7 +32,12 @@ from services.launcher.expand import Plan
 from services.launcher.health import DEFAULT_CONNECT
 from services.launcher.hooks import land_fleet
 from services.launcher.output import LogRouter, colour_wanted
-from services.launcher.project import add_selection_arguments, load_plan, preflight
+from services.launcher.project import (
+    add_selection_arguments,
+    find_project,
+    load_plan,
+    preflight,
+)
 from services.launcher.state import RunDir, RunState, state_root
 from services.launcher.supervisor import Supervisor, SupervisorOptions
 from shared.bus import ENV_CONNECT
@@ -113,6 +121,35 @@ def describe(plan: Plan) -> str:
     return "\n".join(lines)
 
 
+def ready_line(plan: Plan, args: argparse.Namespace) -> str:
+    """The one line ``wingman up`` prints once every service is up and healthy."""
+    parts = []
+    if "api" in plan.services:
+        api = plan.api_url.rstrip("/")
+        parts.append(f"API {api} (docs {api}/docs)")
+    if plan.records_to:
+        parts.append(f"recording to {plan.records_to}{os.sep}")
+    elif "record" in plan.services:
+        parts.append("recording (`wingman logs record` says where)")
+    else:
+        parts.append("not recording")
+    down = ["wingman", "down"]
+    if args.state_dir:
+        down += ["--state-dir", args.state_dir]
+    if _found_project(args.state_dir) != plan.project:
+        down += ["-p", plan.project]
+    return f"wingman up: ready: {'; '.join(parts)}; Ctrl-C or `{shlex.join(down)}` stops it"
+
+
+def _found_project(state_dir: str | None) -> str | None:
+    """The project a bare ``wingman down`` run here would stop."""
+    bare = argparse.Namespace(project_name=None, file=None, state_dir=state_dir)
+    try:
+        return find_project(bare).project
+    except (LauncherError, WingmanError):
+        return None
+
+
 def child_environ() -> dict[str, str]:
     """The environment services start from: ours, with this interpreter's ``bin``
     directory first on PATH, so that a virtualenv's ``wingman`` is found even
@@ -185,8 +222,14 @@ async def _up(plan: Plan, args: argparse.Namespace, rundir: RunDir) -> int:
             services=supervisor.snapshot(),
         )
 
+    announced = False
+
     def write() -> None:
+        nonlocal announced
         rundir.write(state(running=True))
+        if not announced and supervisor.all_up():
+            announced = True
+            logs.console.write(ready_line(plan, args) + "\n")
 
     async def land() -> None:
         await asyncio.to_thread(land_fleet, plan.api_url)

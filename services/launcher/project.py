@@ -12,7 +12,9 @@ Precedence, highest first:
   (relative to the compose file), ``config/fleet.yaml`` in the project directory;
 * drone ids: ``--drones d1,d2``, else the fleet file's drones (read only when an
   enabled service is per-drone);
-* prefix (``${prefix}``): ``--prefix``, ``$WINGMAN_PREFIX``, ``x-wingman.prefix``, ``wingman``.
+* prefix (``${prefix}``): ``--prefix``, ``$WINGMAN_PREFIX``, ``x-wingman.prefix``, ``wingman``;
+* recordings (``${runs_dir}``): ``--runs-dir``, else ``./runs`` of the directory the
+  command runs in (not the project's), as an absolute path.
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ ENV_PREFIX = "WINGMAN_PREFIX"
 DEFAULT_FLEET = "config/fleet.yaml"
 DEFAULT_PREFIX = "wingman"
 DEFAULT_API_URL = "http://127.0.0.1:8000"
+DEFAULT_RUNS_DIR = "runs"
 
 
 def add_file_arguments(parser: argparse.ArgumentParser, *, short_file: bool = True) -> None:
@@ -111,6 +114,12 @@ def add_selection_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--prefix", help=f"Zenoh key prefix, ${{prefix}} (env {ENV_PREFIX}; default wingman)"
+    )
+    parser.add_argument(
+        "--runs-dir",
+        metavar="DIR",
+        help=f"where recordings go, ${{runs_dir}} (default ./{DEFAULT_RUNS_DIR} of the "
+        "directory this command runs in)",
     )
     parser.add_argument(
         "services",
@@ -191,12 +200,14 @@ def load_plan(
     *,
     python: str | None = None,
     fleet_as: str | None = None,
+    runs_dir_as: str | None = None,
     environ: Mapping[str, str] | None = None,
 ) -> tuple[ComposeFile, Plan]:
     """Load, check and expand the compose file the options name.
 
     ``python`` is what ``${python}`` becomes (default: this interpreter);
-    ``fleet_as`` what ``${fleet}`` becomes (default: the fleet file's path).
+    ``fleet_as`` what ``${fleet}`` becomes (default: the fleet file's path);
+    ``runs_dir_as`` what ``${runs_dir}`` becomes (default: the runs directory).
     """
     environ = os.environ if environ is None else environ
     path = compose_path(args.file)
@@ -211,10 +222,12 @@ def load_plan(
     if needs_drones(compose, profiles):
         drones, source = _drone_ids(args, fleet)
     prefix = args.prefix or environ.get(ENV_PREFIX) or compose.model.x_wingman.prefix
+    runs_dir = Path(getattr(args, "runs_dir", None) or DEFAULT_RUNS_DIR).resolve()
     variables = {
         "prefix": prefix or DEFAULT_PREFIX,
         "python": python or sys.executable,
         "fleet": fleet_as or str(fleet),
+        "runs_dir": runs_dir_as or str(runs_dir),
     }
     api_url = (
         getattr(args, "api_url", None)
@@ -236,6 +249,7 @@ def load_plan(
         drones_per_process=getattr(args, "drones_per_process", None),
     )
     plan.fleet = str(fleet)
+    plan.runs_dir = str(runs_dir)
     if args.services:
         plan = plan.select(args.services)
     return compose, plan

@@ -440,6 +440,13 @@ class Supervisor:
             except OSError as exc:
                 log.warning("cannot write the run state: %s", exc)
 
+    def all_up(self) -> bool:
+        """Every service runs, and every one with a healthcheck has passed it."""
+        return not self.stop.is_set() and all(
+            r.state == ServiceState.RUNNING and (r.spec.health is None or r.healthy.is_set())
+            for r in self.runners.values()
+        )
+
     def exit_code(self) -> int:
         """1 if a service failed, gave up or was blocked; else 0."""
         bad = [

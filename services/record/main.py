@@ -1,4 +1,7 @@
-"""``wingman record [-o runs/DATE.mcap] [--keys 'wingman/**']``: every key to an MCAP file.
+"""``wingman record [-o FILE | --runs-dir DIR] [--keys 'wingman/**']``: every key to an MCAP file.
+
+The file is ``-o FILE``, else ``DIR/<date>T<time>.mcap`` (``--runs-dir``, default
+``./runs``); its absolute path is logged.
 
 One Zenoh subscriber on the key expression. Its callback only stamps the
 receive time and enqueues ``(payload, key, time.time_ns())``; a writer thread
@@ -44,9 +47,9 @@ def _positive(text: str) -> float:
     return value
 
 
-def default_output() -> Path:
-    """``runs/<local date and time>.mcap``."""
-    return Path("runs") / f"{datetime.now().strftime('%Y-%m-%dT%H-%M-%S')}.mcap"
+def default_output(runs_dir: Path) -> Path:
+    """``RUNS_DIR/<local date and time>.mcap``, absolute."""
+    return (runs_dir / f"{datetime.now().strftime('%Y-%m-%dT%H-%M-%S')}.mcap").resolve()
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -57,7 +60,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
         type=Path,
         default=None,
         metavar="FILE",
-        help="the MCAP file (default runs/<date>T<time>.mcap); never overwritten",
+        help="the MCAP file (default RUNS_DIR/<date>T<time>.mcap); never overwritten",
+    )
+    parser.add_argument(
+        "--runs-dir",
+        type=Path,
+        default=Path("runs"),
+        metavar="DIR",
+        help="where the default file goes (default ./runs; `wingman up` passes its own)",
     )
     parser.add_argument(
         "--keys",
@@ -177,7 +187,7 @@ def run(args: argparse.Namespace) -> int:
     except zenoh.ZError as err:
         log.error("--keys %r is not a key expression: %s", expression, err)
         return 2
-    output = args.output or default_output()
+    output = args.output.resolve() if args.output else default_output(args.runs_dir)
     name = token_name(args.name or socket.gethostname())
     try:
         recorder = FlightRecorder(

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from tests.support.fleets import isolated_fleet
-from tests.support.procs import ROOT, env_for_child, wingman_command
+from tests.support.procs import env_for_child, wingman_command
 
 pytestmark = pytest.mark.integration
 
@@ -30,7 +30,7 @@ def test_headless_demo_converges_every_slave(tmp_path: Path) -> None:
             str(project),
         ),
         env=env_for_child({"WINGMAN_STATE_DIR": str(tmp_path / "state")}),
-        cwd=ROOT,
+        cwd=tmp_path,  # the recording goes to ./runs of where the demo is run
         capture_output=True,
         text=True,
         timeout=240,

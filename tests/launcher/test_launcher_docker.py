@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 from services.launcher import cmd_compose, cmd_health
-from services.launcher.docker import CONTAINER_FLEET, IMAGE, duration
+from services.launcher.docker import CONTAINER_FLEET, CONTAINER_RUNS, IMAGE, duration
 from tests.support.procs import free_port
 
 if TYPE_CHECKING:
@@ -51,6 +51,8 @@ services:
   check:
     command: wingman check
     healthcheck: {test: ["CMD", "true"]}
+  record:
+    command: wingman record --config ${fleet} --runs-dir ${runs_dir}
 """
 
 
@@ -72,6 +74,7 @@ def options(tmp_path: Path, **kw: object) -> argparse.Namespace:
         "connect": ["tcp/127.0.0.1:7447"],
         "grace": 5.0,
         "context": None,
+        "runs_dir": str(tmp_path / "day1" / "runs"),
     }
     return argparse.Namespace(**{**base, **kw})
 
@@ -86,7 +89,9 @@ def written(tmp_path: Path) -> dict:
 def test_one_image_host_network_per_drone_services(written: dict, tmp_path: Path) -> None:
     services = written["services"]
     assert written["name"] == "lab"
-    assert list(services) == ["router", "check", "sim", "gateway-d1", "gateway-d2", "api"]
+    assert list(services) == [
+        "router", "check", "record", "sim", "gateway-d1", "gateway-d2", "api",
+    ]  # fmt: skip
     for svc in services.values():
         assert svc["image"] == IMAGE
         assert svc["network_mode"] == "host"
@@ -104,6 +109,13 @@ def test_one_image_host_network_per_drone_services(written: dict, tmp_path: Path
     assert router["command"][2:4] == ["--config", CONTAINER_FLEET]
     assert router["volumes"] == [f"{tmp_path / 'fleet.yaml'}:{CONTAINER_FLEET}:ro"]
     assert "volumes" not in gw
+    # the recorder writes to the host's runs directory, mounted into its container
+    record = services["record"]
+    assert record["command"][-2:] == ["--runs-dir", CONTAINER_RUNS]
+    assert record["volumes"] == [
+        f"{tmp_path / 'fleet.yaml'}:{CONTAINER_FLEET}:ro",
+        f"{tmp_path / 'day1' / 'runs'}:{CONTAINER_RUNS}",
+    ]
     assert services["api"]["working_dir"] == "/app/sub"
     assert services["router"]["restart"] == "on-failure"
     assert services["api"]["restart"] == "no"
