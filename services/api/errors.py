@@ -129,6 +129,15 @@ class InvalidFormationError(ApiError):
     code = "invalid_formation"
 
 
+class InvalidSpecError(InvalidFormationError):
+    """A spec that the FormationSpec model refuses; ``code`` is the model's kind of error
+    (``finite_number``, ``extra_forbidden``, ``formation_shape``, ...)."""
+
+    def __init__(self, loc: Loc, message: str, kind: str) -> None:
+        super().__init__(loc, message)
+        self.code = kind
+
+
 class SelfMasterError(InvalidFormationError):
     """A drone asked to follow itself."""
 

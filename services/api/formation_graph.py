@@ -33,6 +33,7 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from itertools import combinations
+from typing import Any
 
 from pydantic import ValidationError
 
@@ -41,7 +42,7 @@ from services.api.errors import (
     ChainTooDeepError,
     CycleError,
     DuplicateDroneError,
-    InvalidFormationError,
+    InvalidSpecError,
     Loc,
     SelfMasterError,
     SlotTakenError,
@@ -53,7 +54,6 @@ from services.api.errors import (
 from shared.fleet import Fleet
 from shared.models import FormationSpec
 from shared.models.base import Vec3
-from shared.models.formation import LENGTH_EPS_M
 
 Graph = Mapping[str, FormationSpec]
 
@@ -100,26 +100,35 @@ class Change:
     spec_loc: Loc = ("body",)
 
 
-def with_fleet_spans(change: Change, rules: Rules) -> Change:
-    """``change`` with the master span it leaves out (Lp) taken from the master's
-    marker_span_m in the fleet file; Lq and L then default to it as the shape says.
-    A span the request gives is kept; so is a stored spec whole."""
-    spec = change.spec
-    if spec is None or "master_span_m" in spec.model_fields_set:
-        return change
-    master_span = rules.marker_spans_m.get(spec.master)
-    if master_span is None or abs(master_span - spec.master_span_m) <= LENGTH_EPS_M:
-        return change
-    data = {**spec.model_dump(include=spec.model_fields_set), "master_span_m": master_span}
-    try:
-        filled = FormationSpec.model_validate(data)
-    except ValidationError as err:
-        raise_all(
-            InvalidFormationError((*change.spec_loc, *e["loc"]), e["msg"])
-            for e in err.errors(include_url=False)
-        )
-        raise  # not reached: a ValidationError has at least one error
-    return Change(change.drone, filled, change.drone_loc, change.spec_loc)
+#: One drone of a request: (drone, its spec as sent or None to clear, where the drone
+#: and the spec are in the request).
+Requested = tuple[str, Mapping[str, Any] | None, Loc, Loc]
+
+
+def changes_from(requested: Sequence[Requested], rules: Rules) -> list[Change]:
+    """The changes a request asks for, each spec validated with the master span it
+    leaves out (Lp) taken from the master's marker_span_m in the fleet file (Lq and L
+    then default to it as the shape says, and a broken rule names that Lp); a span
+    the request gives is kept. Every problem of every spec at once, at its place."""
+    changes: list[Change] = []
+    problems: list[ApiError] = []
+    for drone, data, drone_loc, spec_loc in requested:
+        if data is None:
+            changes.append(Change(drone, None, drone_loc, spec_loc))
+            continue
+        master = data.get("master")
+        if "master_span_m" not in data and isinstance(master, str):
+            span = rules.marker_spans_m.get(master)
+            data = data if span is None else {**data, "master_span_m": span}
+        try:
+            changes.append(Change(drone, FormationSpec.model_validate(data), drone_loc, spec_loc))
+        except ValidationError as err:
+            problems += [
+                InvalidSpecError((*spec_loc, *e["loc"]), e["msg"], e["type"])
+                for e in err.errors(include_url=False)
+            ]
+    raise_all(problems)
+    return changes
 
 
 @dataclass(frozen=True)

@@ -39,7 +39,7 @@ from services.api.schemas import (
 )
 from services.api.store import Store
 from shared.fleet import Fleet
-from shared.models import FormationAssignment, FormationSpec
+from shared.models import FormationAssignment
 
 log = logging.getLogger("wingman.api.formations")
 
@@ -147,11 +147,9 @@ class FormationService:
 
     # -- changing ------------------------------------------------------------------------
 
-    def set_one(
-        self, drone: str, spec: FormationSpec, *, actor: str, dry_run: bool = False
-    ) -> FormationPlanOut:
-        """Assign ``spec`` to ``drone`` (path drone, body spec)."""
-        return self.apply([fg.Change(drone, spec)], actor=actor, dry_run=dry_run)
+    def changes_from(self, requested: Sequence[fg.Requested]) -> list[fg.Change]:
+        """A request's specs, validated with the fleet file's spans (:func:`fg.changes_from`)."""
+        return fg.changes_from(requested, self.rules)
 
     def apply(
         self,
@@ -162,8 +160,8 @@ class FormationService:
         replace: bool = False,
     ) -> FormationPlanOut:
         """Check ``changes`` as a whole, then store and publish them, all or nothing.
-        Spans a spec leaves out come from the fleet file (:func:`fg.with_fleet_spans`)."""
-        changes = [fg.with_fleet_spans(c, self.rules) for c in changes]
+        (A request's specs become changes by :func:`fg.changes_from`, which fills the
+        spans they leave out from the fleet file.)"""
         with self._lock:
             specs = {d: a.spec for d, a in self._current.items()}
             plan = fg.plan(specs, changes, self.rules, replace=replace)

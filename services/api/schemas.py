@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, WithJsonSchema
 
 from shared.fleet import BodyConfig, ControlConfig, DroneConfig
 from shared.models import (
@@ -46,13 +46,19 @@ class ErrorBody(Out):
 # --- formations ---------------------------------------------------------------------------
 
 
+#: A FormationSpec as a client sends it: an object, validated as a FormationSpec once the
+#: spans it leaves out are filled from the fleet file (``formation_graph.changes_from``),
+#: so that a broken rule can name the master's span.
+SpecIn = Annotated[dict[str, Any], WithJsonSchema(FormationSpec.model_json_schema())]
+
+
 class BatchItem(BaseModel):
     """One drone of a batch: its new spec, or null to clear it."""
 
     model_config = ConfigDict(extra="forbid")
 
     drone: BodyId
-    spec: FormationSpec | None = Field(description="the formation to hold; null clears it")
+    spec: SpecIn | None = Field(description="the formation to hold; null clears it")
 
 
 class WarningOut(Out):

@@ -102,15 +102,35 @@ def test_spans_come_from_the_fleet_file_and_warnings_show_on_every_set(
         )  # fmt: skip
         assert out.returncode == 0, out.stderr
         assert "Lp=1.0 m, Lq=0.6 m" in out.stdout, out.stdout
-        # an error names the option, in the CLI's words
+        # an error names the option, in the CLI's words, and the Lp it was checked against
         out = cli(
             api.base, "formation", "set", "d4", "--master", "d1", "--shape", "trapezoid",
             "--distance", "1.5",
         )  # fmt: skip
         assert out.returncode == 1
         assert (
-            "--slave-span: a trapezoid needs --slave-span (Lq) different from Lp\n" in out.stderr
+            "  --slave-span: a trapezoid needs --slave-span (Lq) different from Lp = 1.0\n"
+            in out.stderr
         ), out.stderr
+        assert "None" not in out.stderr and "slave_span_m" not in out.stderr
+        # every field `formation set` has an option for is named by that option
+        out = cli(
+            api.base, "formation", "set", "d4", "--master", "d1", "--shape", "rectangle",
+            "--distance", "-1", "--master-span", "0", "--position-tolerance", "-0.1",
+            "--yaw-tolerance-deg", "400",
+        )  # fmt: skip
+        assert out.returncode == 1
+        for option in ("--distance", "--master-span", "--position-tolerance"):
+            assert f"\n  {option}: {option} must be a positive finite length" in out.stderr
+        assert "\n  --yaw-tolerance-deg: --yaw-tolerance-deg must be in (0, 180)" in out.stderr
+        nan = cli(
+            api.base, "formation", "set", "d4", "--master", "d1", "--shape", "square",
+            "--altitude-offset", "nan",
+        )  # fmt: skip
+        assert nan.returncode == 1
+        assert "\n  --altitude-offset: Input should be a finite number" in nan.stderr
+        for err in (out.stderr, nan.stderr):
+            assert "_m" not in err and "body." not in err, err
         # the same over HTTP, as a script would
         status, body = http(
             "PUT", api.base + "/api/v1/formations/d2", {"master": "d1", "shape": "square"}

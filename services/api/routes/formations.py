@@ -7,10 +7,9 @@ from typing import Annotated
 from fastapi import APIRouter, Body, Query
 
 from services.api.deps import Actor, DroneId, Formations
-from services.api.formation_graph import Change
 from services.api.http_errors import responses
-from services.api.schemas import BatchItem, FormationGraph, FormationPlanOut
-from shared.models import FormationAssignment, FormationSpec
+from services.api.schemas import BatchItem, FormationGraph, FormationPlanOut, SpecIn
+from shared.models import FormationAssignment
 
 router = APIRouter(prefix="/formations", tags=["formations"])
 
@@ -38,10 +37,12 @@ def put_formations(
 ) -> FormationPlanOut:
     """Set (or, with a null spec, clear) several drones at once, checked as a whole:
     all or nothing, so a chain can be re-ordered in one step."""
-    changes = [
-        Change(item.drone, item.spec, ("body", i, "drone"), ("body", i, "spec"))
-        for i, item in enumerate(items)
-    ]
+    changes = formations.changes_from(
+        [
+            (item.drone, item.spec, ("body", i, "drone"), ("body", i, "spec"))
+            for i, item in enumerate(items)
+        ]
+    )
     return formations.apply(changes, actor=actor, dry_run=dry_run, replace=replace)
 
 
@@ -69,14 +70,15 @@ def get_formation(drone: DroneId, formations: Formations) -> FormationAssignment
 )
 def put_formation(
     drone: DroneId,
-    spec: FormationSpec,
+    spec: Annotated[SpecIn, Body()],
     formations: Formations,
     actor: Actor,
     dry_run: DryRun = False,
 ) -> FormationAssignment | FormationPlanOut:
     """Assign a formation; the stored assignment comes back (its revision rises on every
     change). With ``dry_run`` the resulting graph and warnings come back instead."""
-    plan = formations.set_one(drone, spec, actor=actor, dry_run=dry_run)
+    changes = formations.changes_from([(drone, spec, ("path", "drone"), ("body",))])
+    plan = formations.apply(changes, actor=actor, dry_run=dry_run)
     return plan if dry_run else formations.get(drone)
 
 
