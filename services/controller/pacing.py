@@ -42,7 +42,10 @@ class CommandRate:
     Args:
         rate_hz: the control rate the commands should keep.
         window_ns: how far back to count.
-        tolerance: lagging is a rate more than this fraction below ``rate_hz``.
+        tolerance: lagging is a rate more than this fraction below ``rate_hz``, until it
+            is back within half of it (a rate at the threshold would flap: a 2 s window
+            counts in steps of 0.5 Hz, and 28.0 and 28.5 commands/s straddle 30 Hz's
+            5 %, which logged a warning and a recovery ten times a second).
     """
 
     def __init__(
@@ -55,6 +58,7 @@ class CommandRate:
         self.tolerance = tolerance
         self._stamps: deque[int] = deque()
         self._since_ns: int | None = None
+        self._lagging = False
 
     def note(self, now_ns: int) -> None:
         """One command went out at ``now_ns``."""
@@ -67,6 +71,7 @@ class CommandRate:
         """Commanding stopped: the next window starts with the next command."""
         self._stamps.clear()
         self._since_ns = None
+        self._lagging = False
 
     def rate(self, now_ns: int) -> float | None:
         """Commands a second over the window ending at ``now_ns``; None until commands
@@ -77,9 +82,12 @@ class CommandRate:
         return len(self._stamps) * 1e9 / self.window_ns
 
     def lagging(self, now_ns: int) -> bool:
-        """Whether the rate is more than ``tolerance`` below ``rate_hz``."""
+        """Whether the rate is more than ``tolerance`` below ``rate_hz`` (or, once it
+        was, still more than half of ``tolerance`` below)."""
         rate = self.rate(now_ns)
-        return rate is not None and rate < (1.0 - self.tolerance) * self.rate_hz
+        allowed = self.tolerance / 2 if self._lagging else self.tolerance
+        self._lagging = rate is not None and rate < (1.0 - allowed) * self.rate_hz
+        return self._lagging
 
     def _trim(self, now_ns: int) -> None:
         stamps, start = self._stamps, now_ns - self.window_ns

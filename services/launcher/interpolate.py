@@ -4,9 +4,10 @@ Forms: ``$name`` and ``${name}``; ``${name:-default}`` (default if unset or
 empty), ``${name-default}`` (default if unset), ``${name:?message}`` and
 ``${name?message}`` (error if unset/empty or unset); ``$$`` is a literal ``$``.
 Names are looked up in the launcher's own variables (``api_url``, ``drone``,
-``fleet``, ``prefix``, ``python``, ``runs_dir``) first, then in the environment. Unlike docker compose,
-an unset name with no default is an error, not an empty string: a typo in a
-flight setup should stop the launch, not run a service with a missing argument.
+``fleet``, ``prefix``, ``python``, ``runs_dir``) first, then in the environment.
+Unlike docker compose, an unset name with no default is an error, not an empty
+string: a typo in a flight setup should stop the launch, not run a service with a
+missing argument.
 """
 
 from __future__ import annotations
