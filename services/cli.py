@@ -42,6 +42,7 @@ ROLES: dict[str, tuple[str, str]] = {
     "api": ("services.api.main", "serve the REST API (formations, drones, commands, stream)"),
     "formation": ("services.client.formation", "set, list or clear formations through the API"),
     "status": ("services.client.status", "show the fleet as a table, through the API"),
+    "wait": ("services.client.wait", "wait until drones hold their formations, through the API"),
     "takeoff": ("services.client.command", "tell drones to take off, through the API"),
     "land": ("services.client.command", "tell drones (or --all) to land, through the API"),
     "hover": ("services.client.command", "tell drones (or --all) to hover, through the API"),

@@ -454,9 +454,11 @@ def load_fleet(path: str | Path | None = None) -> Fleet:
     return load_model(Fleet, fleet_path(path))
 
 
-def add_fleet_argument(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+def add_fleet_argument(
+    parser: argparse.ArgumentParser | argparse._ArgumentGroup,
+) -> argparse.Action:
     """``--config FILE``, the fleet file every service accepts."""
-    parser.add_argument(
+    return parser.add_argument(
         "--config",
         type=Path,
         default=None,

@@ -68,6 +68,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     apply.add_argument("file", type=Path, help="a list of {drone, spec} (spec null clears)")
     apply.add_argument("--dry-run", action="store_true")
     apply.add_argument("--replace", action="store_true", help="clear every drone not listed")
+    for action in (set_, list_, show, clear, restore, apply):  # `formation set ... --config F`
+        add_client_arguments(action, again=True)
 
 
 SPEC_OPTIONS = {

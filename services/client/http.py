@@ -22,6 +22,7 @@ from shared.fleet import ENV_API_TOKEN, ENV_FLEET, add_fleet_argument, load_flee
 
 ENV_API_URL = "WINGMAN_API_URL"
 DEFAULT_URL = "http://127.0.0.1:8000"
+DEFAULT_REQUEST_TIMEOUT_S = 10.0
 
 
 class ApiRequestError(WingmanError):
@@ -131,22 +132,43 @@ class ApiClient:
             return False
 
 
-def add_client_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--url`` and ``--token``, shared by every client role."""
+def add_client_arguments(
+    parser: argparse.ArgumentParser, *, again: bool = False, request_timeout: bool = True
+) -> None:
+    """``--url``, ``--config``, ``--token`` and ``--timeout`` (per request), shared by every
+    client role.
+
+    ``again``: a sub-command's copy of its parent's (``wingman formation set ... --config
+    F``), which sets only what is given, so the parent's value or default stands.
+    ``request_timeout=False`` leaves ``--timeout`` to the role (``wingman wait``)."""
     group = parser.add_argument_group("api")
-    group.add_argument(
-        "--url",
-        default=None,
-        help=f"the API's base URL (env {ENV_API_URL}; default: the fleet file's api host "
-        f"and port if --config or {ENV_FLEET} names one, else {DEFAULT_URL})",
-    )
-    add_fleet_argument(group)
-    group.add_argument(
-        "--token",
-        default=os.environ.get(ENV_API_TOKEN),
-        help=f"the API's bearer token (env {ENV_API_TOKEN})",
-    )
-    group.add_argument("--timeout", type=float, default=10.0, help="seconds per request")
+    actions = [
+        group.add_argument(
+            "--url",
+            default=None,
+            help=f"the API's base URL (env {ENV_API_URL}; default: the fleet file's api host "
+            f"and port if --config or {ENV_FLEET} names one, else {DEFAULT_URL})",
+        ),
+        add_fleet_argument(group),
+        group.add_argument(
+            "--token",
+            default=os.environ.get(ENV_API_TOKEN),
+            help=f"the API's bearer token (env {ENV_API_TOKEN})",
+        ),
+    ]
+    if request_timeout:
+        actions.append(
+            group.add_argument(
+                "--timeout",
+                dest="request_timeout",
+                type=float,
+                default=DEFAULT_REQUEST_TIMEOUT_S,
+                help="seconds per request",
+            )
+        )
+    if again:
+        for action in actions:
+            action.default = argparse.SUPPRESS
 
 
 def client_from(args: argparse.Namespace) -> ApiClient:
@@ -160,7 +182,8 @@ def client_from(args: argparse.Namespace) -> ApiClient:
         url = api_url(args)
     except WingmanError as err:  # a fleet file that does not load: say so, exit 1
         raise SystemExit(f"wingman {args.role}: {err}") from None
-    return ApiClient(url, args.token, actor=actor, timeout_s=args.timeout)
+    timeout_s = getattr(args, "request_timeout", DEFAULT_REQUEST_TIMEOUT_S)
+    return ApiClient(url, args.token, actor=actor, timeout_s=timeout_s)
 
 
 def api_url(args: argparse.Namespace) -> str:
