@@ -151,7 +151,10 @@ class DroneSession:
         self.stats.navdata_packets += 1
         now_s = now_mono_ns / NS
         self._check_session()
+        was_up, silent_since = self.link.up, self.link.last_packet
         extra = self.link.on_navdata(navdata, now_s)
+        if not was_up and self.link.losses and silent_since is not None:
+            log.info("navdata back after %.1f s silent: link up", now_s - silent_since)
         extra += self.flight.on_state(navdata.state, now_s)
         try:
             telemetry: Telemetry | None = telemetry_from_navdata(self.drone, navdata, now_wall_ns)

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import logging
+
+import pytest
+
 from services.gateway.session import DroneSession
 from shared.ardrone import (
     Config,
@@ -125,6 +129,23 @@ def test_lost_link_publishes_lost_and_restarts_sequence_numbers_at_one() -> None
     clock.advance(500)
     assert session.tick(*clock.now).telemetry is not None  # repeated every second
     assert session.stats.link_losses == 1
+
+
+def test_a_link_that_comes_back_says_so(caplog: pytest.LogCaptureFixture) -> None:
+    """The "link lost" warning is followed by the recovery, not by silence."""
+    clock, session = Clock(), DroneSession("d1", 300)
+    session.on_datagram(LANDED, *clock.now)
+    with caplog.at_level(logging.INFO, logger="wingman.gateway.session"):
+        clock.advance(600)
+        session.tick(*clock.now)
+        clock.advance(400)
+        session.on_datagram(LANDED, *clock.now)
+        session.on_datagram(LANDED, *clock.now)
+    lines = [r.getMessage() for r in caplog.records]
+    assert lines == [
+        "navdata silent for 500 ms: link lost",
+        "navdata back after 1.0 s silent: link up",
+    ]
 
 
 def test_takeoff_trims_in_the_same_datagram_before_ref() -> None:
