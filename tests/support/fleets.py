@@ -48,9 +48,9 @@ def up_sim(
     tmp_path: Path, *options: str, source: Path = DEFAULT_FLEET_PATH
 ) -> Iterator[tuple[Fleet, dict[str, str], subprocess.Popen[bytes]]]:
     """``wingman up --sim [OPTIONS]`` on an :func:`isolated_fleet` of ``source`` in
-    ``tmp_path`` (its log in ``tmp_path/up.log``): the fleet, the environment of its
-    ``wingman`` commands, and the launcher's process, stopped at the end (SIGTERM, then
-    SIGKILL after 60 s) if it still runs."""
+    ``tmp_path`` (its log in ``tmp_path/up.log``, its recording in ``tmp_path/runs``): the
+    fleet, the environment of its ``wingman`` commands, and the launcher's process,
+    stopped at the end (SIGTERM, then SIGKILL after 60 s) if it still runs."""
     fleet_file, fleet = isolated_fleet(tmp_path, source)
     project = tmp_path / "project"
     project.mkdir()
@@ -68,7 +68,7 @@ def up_sim(
             *options,
         ),
         env=env,
-        cwd=ROOT,
+        cwd=tmp_path,  # its recording goes to tmp_path/runs
         stdout=log,
         stderr=subprocess.STDOUT,
     )
