@@ -176,7 +176,10 @@ class DroneSession:
         self.stats.navdata_packets += 1
         now_s = now_mono_ns / NS
         self._check_session()
+        was_up, silent_since = self.link.up, self.link.last_packet
         self.link.on_navdata(navdata, now_s)
+        if not was_up and self.link.losses and silent_since is not None:
+            log.info("navdata back after %.1f s silent: link up", now_s - silent_since)
         extra = self.configuration.on_navdata(navdata.state, now_s)
         extra += self.flight.on_state(navdata.state, now_s)
         try:
