@@ -34,12 +34,23 @@ class EmptyRecordingError(WingmanError):
 
     Args:
         sources: the recording's files.
+        from_s, to_s: the window asked for, if any.
     """
 
-    def __init__(self, sources: Sequence[str | Path]) -> None:
+    def __init__(
+        self, sources: Sequence[str | Path], from_s: float | None = None, to_s: float | None = None
+    ) -> None:
         self.sources = [str(s) for s in sources]
+        window = ""
+        if from_s is not None or to_s is not None:
+            start = "the start" if from_s is None else f"{from_s:g} s"
+            end = "the end" if to_s is None else f"{to_s:g} s"
+            window = f" between {start} and {end}"
         super().__init__(
-            "no body pose, formation status or formation assignment in " + ", ".join(self.sources)
+            "no body pose, formation status or formation assignment"
+            + window
+            + " in "
+            + ", ".join(self.sources)
         )
 
 
@@ -50,6 +61,8 @@ def build_report(
     *,
     hold_s: float | None = None,
     steady_window_s: float = DEFAULT_STEADY_WINDOW_S,
+    from_s: float | None = None,
+    to_s: float | None = None,
 ) -> ReportSummary:
     """Write the report of a recording to ``out_dir`` and return its numbers.
 
@@ -60,6 +73,8 @@ def build_report(
             ``"fig5"`` or a :class:`PaperReference`.
         hold_s: hold window of the time to converge, s; None: to the end.
         steady_window_s: the steady-error window W, s.
+        from_s, to_s: report only this window, s since the recording's t0 (its
+            first pose, status or assignment); None: from the start, to the end.
 
     Raises:
         FileNotFoundError: a recording is missing.
@@ -72,12 +87,21 @@ def build_report(
         raise ValueError(f"the steady window must be positive, got {steady_window_s}")
     if hold_s is not None and not hold_s >= 0:
         raise ValueError(f"the hold window must not be negative, got {hold_s}")
+    if from_s is not None and to_s is not None and not from_s < to_s:
+        raise ValueError(f"--from {from_s:g} s must be before --to {to_s:g} s")
     flight = load_flight(paths)
     if flight.empty:
         raise EmptyRecordingError(flight.sources)
+    t0 = flight.first_ns or 0
+    if from_s is not None or to_s is not None:
+        flight = flight.window(
+            None if from_s is None else t0 + round(from_s * NS_PER_S),
+            None if to_s is None else t0 + round(to_s * NS_PER_S),
+        )
+        if flight.empty:
+            raise EmptyRecordingError(flight.sources, from_s, to_s)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    t0 = flight.first_ns or 0
 
     episodes: list[Episode] = [episode_of(flight, drone) for drone in flight.slaves]
     figures = [trajectory_figure(flight, episodes, out / TRAJECTORY_NAME).name]
@@ -107,10 +131,13 @@ def build_report(
         if not len(episode.series):
             log.warning("%s: no formation status in its episode", episode.drone)
 
+    first, last = flight.first_ns or t0, flight.last_ns or t0
     summary = ReportSummary(
         sources=[str(s) for s in flight.sources],
-        t0_ns=flight.first_ns,
-        duration_s=((flight.last_ns or 0) - t0) / NS_PER_S,
+        t0_ns=t0,
+        from_s=from_s,
+        to_s=to_s,
+        duration_s=(last - first) / NS_PER_S,
         bodies=list(flight.bodies),
         slaves=slaves,
         figures=figures,

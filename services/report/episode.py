@@ -11,6 +11,14 @@ A recording that holds statuses but no assignment (the recorder was started
 after the formation was set) starts the episode at the first status of the
 highest revision the statuses carry; Δ and δ are then FormationSpec's defaults
 (0.1 m, 3°), and the report says so.
+
+Only time in flight counts. When the recording holds the drone's telemetry
+(:class:`services.report.flight.AirborneTrack`), an assignment made on the
+ground starts the episode at the take-off instead (the first telemetry in
+flight after it: the controller takes over there), and each status says
+whether the drone was in flight (``ErrorSeries.airborne``); the metrics leave
+the others out. A flight cut to a window (``--from``) starts the episode no
+earlier than the window.
 """
 
 from __future__ import annotations
@@ -90,6 +98,13 @@ def episode_of(flight: Flight, drone: str) -> Episode:
         matching = np.flatnonzero(track.revisions == revision)
         start_ns = int(track.t_ns[matching[0]]) if matching.size else (flight.first_ns or 0)
         tolerances, source = default_tolerances(), "default"
+    if flight.from_ns is not None:
+        start_ns = max(start_ns, flight.from_ns)
+    air = flight.airborne.get(drone)
+    if air is not None:
+        takeoff = air.takeoff_at_or_after(start_ns)
+        if takeoff is not None:
+            start_ns = takeoff
 
     after = track.t_ns >= start_ns
     keep = after & (track.revisions == revision)
@@ -103,6 +118,7 @@ def episode_of(flight: Flight, drone: str) -> Episode:
         track.theta[idx],
         track.translation[idx],
         [track.states[i] for i in idx],
+        airborne=air.at(t_ns) if air is not None else None,
     )
     return Episode(
         drone=drone,

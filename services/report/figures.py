@@ -12,7 +12,8 @@ Agg canvas, saved, and dropped.
 - :func:`error_figure`: one slave's |T| (m) and θ (deg) against time since its
   assignment, with the Δ and δ bands shaded, failsafe time shaded red, the
   time to converge marked (and the time each band alone settled, where it
-  differs), and the paper's time if a reference is given.
+  differs), time on the ground shaded grey (not counted), and the paper's time
+  if a reference is given.
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ ERROR_SIZE_IN = (8.0, 5.5)
 
 _BAND = "tab:green"
 _FAILSAFE = "tab:red"
+_GROUND = "0.6"
 _REFERENCE = "tab:purple"
 
 
@@ -137,14 +139,14 @@ def trajectory_figure(flight: Flight, episodes: Sequence[Episode], path: Path) -
     return _save(figure, path)
 
 
-def _failsafe_spans(t: np.ndarray, states: Sequence[str]) -> list[tuple[float, float]]:
-    """(from, to) of each run of failsafe samples, each holding until the next sample."""
+def _spans(t: np.ndarray, flags: Sequence[bool]) -> list[tuple[float, float]]:
+    """(from, to) of each run of flagged samples, each holding until the next sample."""
     spans: list[tuple[float, float]] = []
     start: float | None = None
-    for i, state in enumerate(states):
-        if state in FAILSAFE_STATES and start is None:
+    for i, flagged in enumerate(flags):
+        if flagged and start is None:
             start = float(t[i])
-        elif state not in FAILSAFE_STATES and start is not None:
+        elif not flagged and start is not None:
             spans.append((start, float(t[i])))
             start = None
     if start is not None:
@@ -179,9 +181,12 @@ def error_figure(
         top.plot(t, s.distance_m, color="black", lw=1.6, label="|T|")
         bottom.plot(t, np.degrees(s.theta), color="black", lw=1.6, label="θ")
         for ax in (top, bottom):
-            for n, (a, b) in enumerate(_failsafe_spans(t, s.states)):
+            for n, (a, b) in enumerate(_spans(t, [x in FAILSAFE_STATES for x in s.states])):
                 label = "failsafe hover or landing" if n == 0 and ax is top else None
                 ax.axvspan(a, b, color=_FAILSAFE, alpha=0.15, label=label)
+            for n, (a, b) in enumerate(_spans(t, (~s.airborne).tolist())):
+                label = "on the ground (not counted)" if n == 0 and ax is top else None
+                ax.axvspan(a, b, color=_GROUND, alpha=0.25, hatch="//", label=label)
     else:
         top.text(0.5, 0.5, "no formation status", ha="center", va="center", transform=top.transAxes)
     converge = metrics.time_to_converge_s
@@ -216,7 +221,7 @@ def error_figure(
     top.set_xlim(0.0, max(right * 1.03, 1e-3))
     top.set_ylabel("translation (m)")
     bottom.set_ylabel("θ (deg)")
-    bottom.set_xlabel("time since the assignment (s)")
+    bottom.set_xlabel("time since the assignment, or the take-off after it (s)")
     following = f", following {episode.master}" if episode.master else ""
     top.set_title(f"{episode.drone}: formation error{following} (revision {episode.revision})")
     for ax in (top, bottom):

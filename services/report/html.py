@@ -30,7 +30,8 @@ dt { font-weight: bold; margin-top: 0.5em; }
 _DEFINITIONS = (
     (
         "Time to converge",
-        "from the assignment to the first sample after which |T| ≤ Δ and "
+        "from the assignment (or the take-off after it) to the first sample after which "
+        "|T| ≤ Δ and "
         "|θ| ≤ δ hold, in tracking or holding, to the end of the flight (or for the hold "
         "window); the translation and yaw times test one band each.",
     ),
@@ -41,7 +42,12 @@ _DEFINITIONS = (
     ),
     ("Steady error", "mean and RMS of |T|, and mean |θ|, over the last W seconds of the flight."),
     ("Time in failsafe", "time in failsafe_hover or landing, each status holding until the next."),
-    ("Flight", "the episode less a trailing run of landing or idle statuses."),
+    (
+        "Flight",
+        "the episode's statuses while the drone was in flight (its telemetry: not landed, "
+        "taking off or landing), less a trailing run of landing or idle statuses; time on "
+        "the ground, before the take-off or after the landing, is not counted.",
+    ),
 )
 
 
@@ -144,13 +150,22 @@ def _slave_section(report: SlaveReport, summary: ReportSummary) -> str:
     return f"""
 <section id="slave-{escape(report.drone)}">
 <h2>{escape(report.drone)}</h2>
-<p>Follows <b>{master}</b> ({shape}), assignment revision {report.revision}, assigned
-{report.start_s:.2f} s into the recording. Δ = {report.position_tolerance_m:g} m,
+<p>Follows <b>{master}</b> ({shape}), assignment revision {report.revision}, measured
+from {report.start_s:.2f} s into the recording (the assignment, or the take-off after it).
+Δ = {report.position_tolerance_m:g} m,
 δ = {report.yaw_tolerance_deg:g}°{escape(tolerance_note)}. Converged means held {hold};
 steady error over the last {report.metrics.steady_window_s:g} s.</p>
 <img src="{escape(report.figure)}" alt="|T| and θ of {escape(report.drone)} against time">
 {slave_table(report, summary.reference)}
 </section>"""
+
+
+def _window(summary: ReportSummary) -> str:
+    if summary.from_s is None and summary.to_s is None:
+        return ""
+    start = "the start" if summary.from_s is None else f"{summary.from_s:g} s"
+    end = "the end" if summary.to_s is None else f"{summary.to_s:g} s"
+    return f" (the window from {start} to {end})"
 
 
 def render_html(summary: ReportSummary) -> str:
@@ -186,8 +201,8 @@ def render_html(summary: ReportSummary) -> str:
 </head>
 <body>
 <h1>Wingman flight report</h1>
-<p class="note">Recording: {sources}. {summary.duration_s:.2f} s of data; bodies: {bodies}.
-Times are the recorder's log times.</p>
+<p class="note">Recording: {sources}. {summary.duration_s:.2f} s of data{_window(summary)};
+bodies: {bodies}. Times are the recorder's log times.</p>
 {reference}
 {trajectory}
 {slaves}

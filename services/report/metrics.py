@@ -19,10 +19,14 @@ condition). The translation band drops the θ test, the yaw band the |T| test.
 The controller's own ``converged`` flag is not used: the report recomputes it
 from the numbers, so that it checks the controller rather than repeats it.
 
-*Flight*: the episode without its trailing run of ``idle`` or ``landing``
-samples. Landing at the end of a run, or the controller going idle once it is
-over, ends the flight; it does not undo a convergence. A trailing
-``failsafe_hover`` is kept (the flight ended in a failure).
+*Flight*: the episode's samples taken while the drone was in flight
+(``airborne``: from its telemetry, see ``services/report/flight.py``; every
+sample when the recording has none), without their trailing run of ``idle``
+or ``landing`` samples. Time on the ground, before the take-off or after the
+landing, is not flight; landing at the end of a run, or the controller going
+idle once it is over, ends the flight; neither undoes a convergence. A
+trailing ``failsafe_hover`` is kept (the flight ended in a failure). Every
+number below but the time in failsafe is over the flight.
 
 *Time to converge*: the settling time of the band, sample-exact. With no hold
 window (the default) it is the time ``t_a`` of the first sample of the final
@@ -111,6 +115,7 @@ class ErrorSeries:
         theta: θ, rad, shape (n,).
         translation: T, m, world frame, shape (n, 3).
         states: the controller's state per sample.
+        airborne: whether the drone was in flight at each sample, shape (n,).
     """
 
     t_s: FloatArray
@@ -118,6 +123,7 @@ class ErrorSeries:
     theta: FloatArray
     translation: FloatArray
     states: tuple[str, ...]
+    airborne: BoolArray
 
     @classmethod
     def of(
@@ -127,8 +133,10 @@ class ErrorSeries:
         theta: npt.ArrayLike,
         translation: npt.ArrayLike | None = None,
         states: Sequence[str] | None = None,
+        airborne: npt.ArrayLike | None = None,
     ) -> ErrorSeries:
-        """A validated series; ``translation`` defaults to zeros, ``states`` to tracking."""
+        """A validated series; ``translation`` defaults to zeros, ``states`` to tracking,
+        ``airborne`` to in flight throughout."""
         t = np.asarray(t_s, dtype=np.float64).reshape(-1)
         n = t.shape[0]
         d = np.asarray(distance_m, dtype=np.float64).reshape(-1)
@@ -139,14 +147,19 @@ class ErrorSeries:
             else np.asarray(translation, dtype=np.float64).reshape(-1, 3)
         )
         st = tuple(states) if states is not None else ("tracking",) * n
-        if not (d.shape[0] == th.shape[0] == tr.shape[0] == len(st) == n):
+        air = (
+            np.ones(n, dtype=bool)
+            if airborne is None
+            else np.asarray(airborne, dtype=bool).reshape(-1)
+        )
+        if not (d.shape[0] == th.shape[0] == tr.shape[0] == len(st) == air.shape[0] == n):
             raise ValueError("every field of a series needs one value per sample")
         for name, values in (("t_s", t), ("distance_m", d), ("theta", th), ("translation", tr)):
             if not np.all(np.isfinite(values)):
                 raise ValueError(f"{name} has non-finite values")
         if n > 1 and np.any(np.diff(t) < 0):
             raise ValueError("t_s must be non-decreasing")
-        return cls(t_s=t, distance_m=d, theta=th, translation=tr, states=st)
+        return cls(t_s=t, distance_m=d, theta=th, translation=tr, states=st, airborne=air)
 
     def __len__(self) -> int:
         return int(self.t_s.shape[0])
@@ -162,8 +175,13 @@ class Metrics(BaseModel):
     model_config = ConfigDict(frozen=True)
 
     samples: int = Field(description="status samples in the episode")
-    flight_samples: int = Field(description="samples once the trailing idle/landing is cut")
+    flight_samples: int = Field(
+        description="samples in flight, once the trailing idle/landing is cut"
+    )
     flight_duration_s: float = Field(description="first to last flight sample, s")
+    flight_end_s: float | None = Field(
+        default=None, description="the last flight sample, s since the episode start"
+    )
     initial_distance_m: float | None = Field(description="|T| at the first active sample, m")
     initial_theta_deg: float | None = Field(description="θ at the first active sample, deg")
     final_distance_m: float | None = Field(description="|T| at the last active sample, m")
@@ -191,6 +209,12 @@ def flight_length(states: Sequence[str]) -> int:
     while n > 0 and states[n - 1] in END_STATES:
         n -= 1
     return n
+
+
+def flight_samples(series: ErrorSeries) -> npt.NDArray[np.intp]:
+    """Indices of the flight's samples: in flight, less the trailing idle/landing run."""
+    airborne = np.flatnonzero(series.airborne)
+    return airborne[: flight_length([series.states[i] for i in airborne])]
 
 
 def band(series: ErrorSeries, tol: Tolerances) -> tuple[BoolArray, BoolArray, BoolArray]:
@@ -312,14 +336,15 @@ def compute_metrics(
     """
     if not (math.isfinite(steady_window_s) and steady_window_s > 0):
         raise ValueError(f"steady_window_s must be positive, got {steady_window_s}")
-    n_flight = flight_length(series.states)
-    t = series.t_s[:n_flight]
-    in_band, in_translation, in_yaw = (b[:n_flight] for b in band(series, tol))
-    active = series.active()[:n_flight]
+    flight = flight_samples(series)
+    n_flight = int(flight.size)
+    t = series.t_s[flight]
+    in_band, in_translation, in_yaw = (b[flight] for b in band(series, tol))
+    active = series.active()[flight]
     idx = np.flatnonzero(active)
-    distance = series.distance_m[:n_flight][idx]
-    theta = series.theta[:n_flight][idx]
-    translation = series.translation[:n_flight][idx]
+    distance = series.distance_m[flight][idx]
+    theta = series.theta[flight][idx]
+    translation = series.translation[flight][idx]
 
     steady_mean = steady_rms = steady_yaw = None
     if idx.size:
@@ -347,6 +372,7 @@ def compute_metrics(
         samples=len(series),
         flight_samples=n_flight,
         flight_duration_s=float(t[-1] - t[0]) if n_flight else 0.0,
+        flight_end_s=float(t[-1]) if n_flight else None,
         initial_distance_m=first(distance),
         initial_theta_deg=deg(first(theta)),
         final_distance_m=last(distance),

@@ -32,7 +32,10 @@ class SlaveReport(BaseModel):
     position_tolerance_m: float = Field(description="Δ, m")
     yaw_tolerance_deg: float = Field(description="δ, deg")
     tolerances_from: Literal["assignment", "default"]
-    start_ns: int = Field(description="log time of the episode's start (the assignment), ns")
+    start_ns: int = Field(
+        description="log time of the episode's start (the assignment, or the take-off after "
+        "it, or --from), ns"
+    )
     start_s: float = Field(description="the episode's start, s since the report's t0")
     figure: str = Field(description="its error figure, relative to the report directory")
     metrics: Metrics
@@ -44,8 +47,13 @@ class ReportSummary(BaseModel):
     model_config = ConfigDict(frozen=True)
 
     sources: list[str] = Field(description="the recording files given")
-    t0_ns: int | None = Field(description="the first message the report read, log time, ns")
-    duration_s: float = Field(description="first to last message the report read, s")
+    t0_ns: int | None = Field(
+        description="the recording's first pose, status or assignment, log time, ns: "
+        "every time in seconds is since then"
+    )
+    from_s: float | None = Field(default=None, description="the window's start (--from), s")
+    to_s: float | None = Field(default=None, description="the window's end (--to), s")
+    duration_s: float = Field(description="first to last message reported (in the window), s")
     bodies: list[str] = Field(description="every body with a trajectory")
     slaves: list[SlaveReport]
     figures: list[str] = Field(description="every PNG written, relative to the directory")

@@ -25,8 +25,8 @@ def test_report_writes_the_page_the_figures_and_the_summary(recorded_run, tmp_pa
     done = wingman("report", str(recorded_run.path), "-o", str(out), "--paper-reference", "fig5")
     assert done.returncode == 0, done.stderr
     assert done.stdout.splitlines() == [
-        "d1: converged 2.30 s, failsafe 0.40 s",
-        "d2: converged 3.80 s, failsafe 0.50 s",
+        "d1: converged in 2.30 s, steady error 0.030 m, failsafe 0.40 s, 6.0 s in flight",
+        "d2: converged in 3.80 s, steady error 0.050 m, failsafe 0.50 s, 6.0 s in flight",
         str(out / "index.html"),
     ]
     for name in ("index.html", "summary.json", "trajectory.png", "error-d1.png", "error-d2.png"):
