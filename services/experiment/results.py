@@ -96,7 +96,7 @@ def summarize(
             "delta_yaw_deg": DELTA_DEG,
         },
         reference=paper_reference(scenario.reference),
-        goal=scenario.goal.describe(),
+        goal=scenario.goal.describe(scenario.steady_window_s),
         runs=list(runs),
         ok=outcome(runs),
         machine=describe_machine(),
@@ -191,7 +191,7 @@ def text_table(summary: ExperimentSummary) -> str:
     for run in summary.runs:
         if run.status == "completed":
             verdict = "met" if run.goal_met else "NOT met"
-            lines.append(f"  {run.law}: {verdict} ({run.goal_detail}); report {run.report}")
+            lines.append(f"  {run.law}: {verdict}: {run.goal_detail}; report {run.report}")
         else:
             lines.append(f"  {run.law}: FAILED: {run.error}")
     lines.append(

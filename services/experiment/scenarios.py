@@ -65,52 +65,103 @@ def default_control_hz() -> float:
 
 @dataclass(frozen=True)
 class Goal:
-    """What a run must show for the experiment to pass.
+    """What a run must show for the experiment to pass. W is the steady window (each
+    slave's ``metrics.steady_window_s``), Δ and δ each slave's tolerances.
 
-    * ``converge``: every slave's time to converge exists (|T| ≤ Δ and |θ| ≤ δ
-      reached and held to the end of the flight);
-    * ``steady_error``: every slave's mean steady error ≤ ``value`` m;
+    * ``converge``: every slave is in band (|T| ≤ Δ and |θ| ≤ δ) over the last W
+      seconds of its flight, at least: its time to converge is at least W before
+      the flight's end (so its steady error is within Δ too);
+    * ``steady_error``: every slave's mean steady error (mean |T| over the last W
+      s) ≤ ``value`` m;
     * ``chain_ratio``: the last slave's mean steady error ≤ ``value`` × the first's.
+
+    :meth:`check` says why in one line that names the criterion and the numbers.
     """
 
     kind: GoalKind
     value: float | None = None
 
-    def describe(self) -> str:
-        """One line, for the table and the page."""
+    def describe(self, window_s: float) -> str:
+        """The criterion in one line, for the table and the page."""
         if self.kind == "converge":
-            return "every slave converges (|T| ≤ Δ and |θ| ≤ δ, held to the end)"
+            return (
+                f"every slave in band (|T| ≤ Δ and |θ| ≤ δ) over the last {window_s:g} s "
+                "of its flight"
+            )
         if self.kind == "steady_error":
-            return f"steady error (mean |T| over the last W s) ≤ {self.value:.2f} m"
-        return f"last slave's steady error ≤ {self.value:g} × the first's"
+            return f"steady error (mean |T| over the last {window_s:g} s) ≤ {self.value:.2f} m"
+        return (
+            f"last slave's steady error (mean |T| over the last {window_s:g} s) "
+            f"≤ {self.value:g} × the first's"
+        )
 
     def check(self, slaves: Sequence[SlaveReport]) -> tuple[bool, str]:
-        """Whether ``slaves`` (in chain order) meet the goal, and why (one line)."""
+        """Whether ``slaves`` (in chain order) meet the goal, and why: one line naming
+        the criterion, then each slave's numbers."""
         if not slaves:
             return False, "no slave in the report"
         if self.kind == "converge":
-            late = [s.drone for s in slaves if s.metrics.time_to_converge_s is None]
-            if late:
-                return False, f"not converged: {', '.join(late)}"
-            worst = max(s.metrics.time_to_converge_s or 0.0 for s in slaves)
-            return True, f"converged in {worst:.2f} s"
+            return _check_converged(slaves)
         errors = [s.metrics.steady_error_mean_m for s in slaves]
+        window = slaves[0].metrics.steady_window_s
+        steady = f"steady error (mean |T| over the last {window:g} s)"
         if any(e is None for e in errors):
             missing = [s.drone for s, e in zip(slaves, errors, strict=True) if e is None]
-            return False, f"no steady error for {', '.join(missing)}"
+            return False, f"{steady}: none for {', '.join(missing)}"
         values = [float(e) for e in errors if e is not None]
         assert self.value is not None
         if self.kind == "steady_error":
             worst = max(values)
             ok = worst <= self.value
-            return ok, f"steady error {worst:.3f} m {'≤' if ok else '>'} {self.value:.2f} m"
+            each = ", ".join(f"{s.drone} {v:.3f} m" for s, v in zip(slaves, values, strict=True))
+            return ok, f"{steady} {'≤' if ok else '>'} {self.value:.2f} m: {each}"
         first, last = values[0], values[-1]
         ratio = last / first if first > 0 else math.inf
         ok = last <= self.value * first
         return ok, (
-            f"last/first = {last:.3f}/{first:.3f} m = {ratio:.2f} "
-            f"{'≤' if ok else '>'} {self.value:g}"
+            f"last/first {steady} {'≤' if ok else '>'} {self.value:g}: "
+            f"{slaves[-1].drone}/{slaves[0].drone} = {last:.3f}/{first:.3f} m = {ratio:.2f}"
         )
+
+
+def _check_converged(slaves: Sequence[SlaveReport]) -> tuple[bool, str]:
+    """The ``converge`` goal: every slave in band over at least the last W s of its flight."""
+    first = slaves[0]
+    window = first.metrics.steady_window_s
+    same = all(
+        (s.position_tolerance_m, s.yaw_tolerance_deg)
+        == (first.position_tolerance_m, first.yaw_tolerance_deg)
+        for s in slaves
+    )
+    band = (
+        f"|T| ≤ Δ = {first.position_tolerance_m:g} m and |θ| ≤ δ = {first.yaw_tolerance_deg:g}°"
+        if same
+        else "|T| ≤ Δ and |θ| ≤ δ"
+    )
+    ok = True
+    each: list[str] = []
+    for s in slaves:
+        m = s.metrics
+        steady = (
+            "" if m.steady_error_mean_m is None else f", steady error {m.steady_error_mean_m:.3f} m"
+        )
+        settled, end = m.time_to_converge_s, m.flight_end_s
+        if end is None:
+            ok = False
+            each.append(f"{s.drone} has no flight")
+        elif settled is None:
+            ok = False
+            each.append(f"{s.drone} not in band at the end of its flight ({end:.2f} s{steady})")
+        elif end - settled < window - 1e-9:
+            ok = False
+            each.append(
+                f"{s.drone} in band only from {settled:.2f} s to {end:.2f} s "
+                f"({end - settled:.2f} s{steady})"
+            )
+        else:
+            each.append(f"{s.drone} from {settled:.2f} s to {end:.2f} s{steady}")
+    held = "held" if ok else "not held"
+    return ok, f"{band} {held} over the last {window:g} s of the flight: {'; '.join(each)}"
 
 
 @dataclass(frozen=True)

@@ -65,4 +65,14 @@ def test_paper_fig4_short_converges_and_writes_the_reports(tmp_path: Path) -> No
     assert default["slaves"][0]["metrics"]["time_to_converge_s"] is not None
     assert default["slaves"][0]["reached_s"] < 8.0
     # The table is printed, the paper's row first.
-    assert "paper (Sec. III)" in proc.stdout and "default: met" in proc.stdout
+    assert "paper (Sec. III)" in proc.stdout and "default: met: " in proc.stdout
+    # Each verdict names its criterion, and says "met" only when it holds (issue 15).
+    for law, run in runs.items():
+        line = next(x for x in proc.stdout.splitlines() if x.startswith(f"  {law}: "))
+        assert "|T| ≤ Δ = 0.1 m and |θ| ≤ δ = 3°" in line and "over the last 2 s" in line
+        m = run["slaves"][0]["metrics"]
+        settled, end = m["time_to_converge_s"], m["flight_end_s"]
+        held = settled is not None and end - settled >= 2.0 - 1e-9
+        assert line.startswith(f"  {law}: met: ") is held is run["goal_met"], line
+        if held:
+            assert m["steady_error_mean_m"] <= 0.1, line

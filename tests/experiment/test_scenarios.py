@@ -173,13 +173,16 @@ def test_the_chain_has_five_slaves_each_behind_the_one_before() -> None:
     assert scenario("moving-master").goal == Goal("steady_error", 0.10)
 
 
-def _report(drone: str, settled: float | None, steady: float | None) -> SlaveReport:
+def _report(
+    drone: str, settled: float | None, steady: float | None, end_s: float = 8.0
+) -> SlaveReport:
     metrics = Metrics.model_validate(
         {
             **{k: None for k in Metrics.model_fields},
             "samples": 10,
             "flight_samples": 10,
-            "flight_duration_s": 8.0,
+            "flight_duration_s": end_s,
+            "flight_end_s": end_s,
             "converged": settled is not None,
             "time_to_converge_s": settled,
             "steady_window_s": 2.0,
@@ -207,11 +210,26 @@ def _report(drone: str, settled: float | None, steady: float | None) -> SlaveRep
 
 def test_the_goals() -> None:
     converge = Goal("converge")
-    assert converge.check([_report("d1", 2.5, 0.02)]) == (True, "converged in 2.50 s")
+    assert converge.check([_report("d1", 2.5, 0.02)]) == (
+        True,
+        "|T| ≤ Δ = 0.1 m and |θ| ≤ δ = 3° held over the last 2 s of the flight: "
+        "d1 from 2.50 s to 8.00 s, steady error 0.020 m",
+    )
     assert converge.check([_report("d1", None, 0.02)])[0] is False
     assert converge.check([])[0] is False
+    # Issue 15's run: in band only for the last 0.65 s of an 8 s run, steady error above Δ.
+    ok, why = converge.check([_report("d1", 7.35, 0.132)])
+    assert not ok
+    assert why == (
+        "|T| ≤ Δ = 0.1 m and |θ| ≤ δ = 3° not held over the last 2 s of the flight: "
+        "d1 in band only from 7.35 s to 8.00 s (0.65 s, steady error 0.132 m)"
+    )
+    assert converge.check([_report("d1", 6.0, 0.05)])[0] is True  # exactly W
     steady = Goal("steady_error", 0.10)
-    assert steady.check([_report("d1", None, 0.08)])[0] is True
+    assert steady.check([_report("d1", None, 0.08)]) == (
+        True,
+        "steady error (mean |T| over the last 2 s) ≤ 0.10 m: d1 0.080 m",
+    )
     assert steady.check([_report("d1", None, 0.12)])[0] is False
     assert steady.check([_report("d1", None, None)])[0] is False
     ratio = Goal("chain_ratio", 2.0)
@@ -221,7 +239,7 @@ def test_the_goals() -> None:
     ok, why = ratio.check(chain)
     assert not ok and "0.080/0.035" in why
     for goal in (converge, steady, ratio):
-        assert goal.describe()
+        assert "last 2 s" in goal.describe(2.0)
 
 
 def test_a_runs_files_expand_through_the_launcher(tmp_path: Path) -> None:
