@@ -104,7 +104,8 @@ def build_report(
     out.mkdir(parents=True, exist_ok=True)
 
     episodes: list[Episode] = [episode_of(flight, drone) for drone in flight.slaves]
-    figures = [trajectory_figure(flight, episodes, out / TRAJECTORY_NAME).name]
+    panels = trajectory_figure(flight, episodes, out / TRAJECTORY_NAME, t0)
+    figures = [TRAJECTORY_NAME]
     slaves: list[SlaveReport] = []
     for episode in episodes:
         metrics = compute_metrics(
@@ -141,6 +142,7 @@ def build_report(
         bodies=list(flight.bodies),
         slaves=slaves,
         figures=figures,
+        trajectory_panels=panels,
         html=HTML_NAME,
         reference=ref,
         hold_s=hold_s,

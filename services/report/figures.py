@@ -4,11 +4,14 @@ Drawn on :class:`matplotlib.figure.Figure` objects, never through pyplot, so no
 GUI backend or global figure state is involved: each figure is rendered by the
 Agg canvas, saved, and dropped.
 
-- :func:`trajectory_figure`: every body's xy path; for each slave whose master's
+- :func:`trajectory_figure`: one panel of every body's xy path, then one panel
+  per slave over its episode: its and its master's paths and, if its master's
   segment is known, the formation polygon O -> p -> p2 -> p1 (the master's
   segment and the slave's goal, from :func:`shared.geometry.goal_segment`) at
-  the start of its episode (dashed) and at the end (solid), with the slave's
-  own segment q1 -> q2 at both instants.
+  the start of the episode (grey, dashed, hollow corners) and at its end (the
+  slave's colour, solid, filled), with the slave's own segment q1 -> q2 at both
+  instants. A panel per slave keeps three slaves' polygons apart, and an
+  earlier assignment's path out of the later one's panel.
 - :func:`error_figure`: one slave's |T| (m) and θ (deg) against time since its
   assignment, with the Δ and δ bands shaded, failsafe time shaded red, the
   time to converge marked (and the time each band alone settled, where it
@@ -20,6 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -27,23 +31,27 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from services.report.episode import Episode
+from services.report.episode import NS_PER_S, Episode
 from services.report.flight import BodyTrack, Flight
 from services.report.metrics import FAILSAFE_STATES, Metrics
 from services.report.reference import PaperReference
+from services.report.summary import TrajectoryPanel
 from shared.errors import GeometryError
 from shared.geometry import goal_segment
 
 #: Resolution of every PNG, dots per inch.
 DPI = 100
-#: Figure sizes, inches (pixels = inches * DPI).
-TRAJECTORY_SIZE_IN = (7.0, 6.0)
+#: Figure sizes, inches (pixels = inches * DPI): one trajectory panel, an error figure.
+TRAJECTORY_PANEL_IN = (5.5, 5.0)
 ERROR_SIZE_IN = (8.0, 5.5)
+#: Slaves that get a trajectory panel of their own; the others only the overview.
+MAX_SLAVE_PANELS = 15
 
 _BAND = "tab:green"
 _FAILSAFE = "tab:red"
 _GROUND = "0.6"
 _REFERENCE = "tab:purple"
+_START = "0.45"
 
 
 def _colours(names: Sequence[str]) -> dict[str, str]:
@@ -62,81 +70,179 @@ def _save(figure: Figure, path: Path) -> Path:
     return path
 
 
-def _polygon(ax: Axes, master: np.ndarray, goal: np.ndarray, colour: str, style: str) -> None:
-    """O -> p -> p2 -> p1 -> O, in xy."""
+def _polygon(
+    ax: Axes, master: np.ndarray, goal: np.ndarray, colour: str, style: str, fill: str, z: float
+) -> None:
+    """O -> p -> p2 -> p1 -> O, in xy, its corners marked (hollow: ``fill`` white)."""
     corners = np.array([master[0], master[1], goal[1], goal[0], master[0]])
-    ax.plot(corners[:, 0], corners[:, 1], style, color=colour, lw=1.0, alpha=0.8)
-    ax.plot(goal[:, 0], goal[:, 1], "x", color=colour, ms=7, mew=1.5)
+    ax.plot(corners[:, 0], corners[:, 1], style, color=colour, lw=1.4, zorder=z)
+    ax.plot(goal[:, 0], goal[:, 1], "x", color=colour, ms=8, mew=1.8, zorder=z + 0.5)
+    ax.plot(
+        corners[:4, 0], corners[:4, 1], "o", color=colour, mfc=fill, ms=5, ls="", zorder=z + 0.5
+    )
 
 
-def _segment(ax: Axes, segment: np.ndarray | None, colour: str) -> None:
+def _segment(ax: Axes, segment: np.ndarray | None, colour: str, fill: str, z: float) -> None:
     if segment is not None:
-        ax.plot(segment[:, 0], segment[:, 1], "-o", color=colour, lw=2.5, ms=4)
+        ax.plot(segment[:, 0], segment[:, 1], "-", color=colour, lw=3.0, zorder=z + 1)
+        ax.plot(segment[:, 0], segment[:, 1], "o", color=colour, mfc=fill, ms=5, zorder=z + 1)
 
 
-def _draw_formation(ax: Axes, flight: Flight, episode: Episode, colours: dict[str, str]) -> bool:
-    """Both polygons of one slave; False if its master's or its own segment is unknown."""
-    master_name, shape = episode.master, episode.shape
-    if master_name is None or shape is None:
+def _path(
+    ax: Axes, track: BodyTrack, colour: str, label: str, window: tuple[int, int] | None = None
+) -> bool:
+    """A body's xy path (within ``window`` of log times, ns), start ○ and end ■."""
+    keep = (
+        np.ones(track.t_ns.shape, dtype=bool)
+        if window is None
+        else (track.t_ns >= window[0]) & (track.t_ns <= window[1])
+    )
+    xy = track.position[keep, :2]
+    if not len(xy):
         return False
-    master: BodyTrack | None = flight.bodies.get(master_name)
-    slave: BodyTrack | None = flight.bodies.get(episode.drone)
-    if master is None or master.segment is None or slave is None or slave.segment is None:
-        return False
-    # The end: the slave's last pose, or its last status if that is later.
-    end_ns = max([int(slave.t_ns[-1]), *(int(t) for t in episode.t_ns[-1:])])
-    drew = False
-    for t_ns, style in ((episode.start_ns, "--"), (end_ns, "-")):
-        master_segment = master.segment_at(t_ns)
-        if master_segment is None:
-            continue
-        try:
-            goal = goal_segment(master_segment, shape)
-        except GeometryError:
-            continue
-        colour = colours[episode.drone]
-        _polygon(ax, master_segment, goal, colour, style)
-        _segment(ax, master_segment, colours[master_name])
-        _segment(ax, slave.segment_at(t_ns), colour)
-        drew = True
-    return drew
+    ax.plot(xy[:, 0], xy[:, 1], "-", color=colour, lw=1.0, alpha=0.7, label=label, zorder=2)
+    ax.plot(xy[0, 0], xy[0, 1], "o", color=colour, mfc="white", ms=7, zorder=2)
+    ax.plot(xy[-1, 0], xy[-1, 1], "s", color=colour, ms=6, zorder=2)
+    return True
 
 
-def trajectory_figure(flight: Flight, episodes: Sequence[Episode], path: Path) -> Path:
-    """Every body's xy path and each slave's formation at its start and end (Fig. 4(c))."""
-    figure = _new_figure(TRAJECTORY_SIZE_IN)
-    ax = figure.add_subplot()
-    colours = _colours(list(dict.fromkeys([*flight.bodies, *(e.drone for e in episodes)])))
-    for name, track in flight.bodies.items():
-        xy = track.position[:, :2]
-        colour = colours[name]
-        label = name if track.source == "pose" else f"{name} (sim truth)"
-        ax.plot(xy[:, 0], xy[:, 1], "-", color=colour, lw=1.2, label=label)
-        ax.plot(xy[0, 0], xy[0, 1], "o", color=colour, mfc="white", ms=7)
-        ax.plot(xy[-1, 0], xy[-1, 1], "s", color=colour, ms=6)
-    formations = [_draw_formation(ax, flight, e, colours) for e in episodes]
-    handles, _ = ax.get_legend_handles_labels()
-    grey = "0.35"
-    handles += [
-        Line2D([], [], color=grey, marker="o", mfc="white", ls="", label="start"),
-        Line2D([], [], color=grey, marker="s", ls="", label="end"),
-    ]
-    if any(formations):
-        handles += [
-            Line2D([], [], color=grey, ls="--", label="formation at the start"),
-            Line2D([], [], color=grey, ls="-", label="formation at the end"),
-            Line2D([], [], color=grey, marker="x", ls="", label="goal p1, p2"),
-        ]
-    if not flight.bodies:
-        ax.text(0.5, 0.5, "no poses recorded", ha="center", va="center", transform=ax.transAxes)
-    else:
-        ax.legend(handles=handles, loc="best", fontsize="small")
+def _finish(ax: Axes, title: str, handles: list[Line2D] | None = None) -> None:
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title("Trajectories (xy)")
+    ax.set_title(title, fontsize="medium")
     ax.grid(True, alpha=0.3)
-    return _save(figure, path)
+    mine, _ = ax.get_legend_handles_labels()
+    if mine or handles:
+        ax.legend(handles=[*mine, *(handles or [])], loc="best", fontsize="x-small")
+
+
+def _episode_end_ns(flight: Flight, episode: Episode) -> int:
+    """The end of a slave's episode: its last status, or its last pose if that is later."""
+    slave = flight.bodies.get(episode.drone)
+    ends = [int(t) for t in episode.t_ns[-1:]]
+    if slave is not None and slave.t_ns.size:
+        ends.append(int(slave.t_ns[-1]))
+    return max(ends, default=episode.start_ns)
+
+
+def _slave_panel(
+    ax: Axes, flight: Flight, episode: Episode, colours: dict[str, str], t0_ns: int
+) -> TrajectoryPanel:
+    """One slave's episode: its and its master's paths over it, and its formation at the
+    start (grey, dashed, hollow) and at the end (its colour, solid, filled)."""
+    colour = colours[episode.drone]
+    end_ns = _episode_end_ns(flight, episode)
+    window = (episode.start_ns, end_ns)
+    master_name, shape = episode.master, episode.shape
+    master = flight.bodies.get(master_name) if master_name is not None else None
+    slave = flight.bodies.get(episode.drone)
+    if master is not None and master_name is not None:
+        _path(ax, master, colours[master_name], f"{master_name} (master)", window)
+    if slave is not None:
+        _path(ax, slave, colour, episode.drone, window)
+    from_s, to_s = (episode.start_ns - t0_ns) / NS_PER_S, (end_ns - t0_ns) / NS_PER_S
+    drawn: list[Literal["start", "end"]] = []
+    handles: list[Line2D] = []
+    if master is not None and master.segment is not None and shape is not None:
+        # The start above the end: where the master stood still they coincide, and
+        # the grey dashes over the solid colour show both.
+        moments: tuple[tuple[Literal["start", "end"], int, str, str, str, float], ...] = (
+            ("start", episode.start_ns, _START, "--", "white", 6.0),
+            ("end", end_ns, colour, "-", colour, 3.0),
+        )
+        for when, t_ns, edge, style, fill, z in moments:
+            master_segment = master.segment_at(t_ns)
+            if master_segment is None:
+                continue
+            try:
+                goal = goal_segment(master_segment, shape)
+            except GeometryError:
+                continue
+            _polygon(ax, master_segment, goal, edge, style, fill, z)
+            _segment(ax, master_segment, edge, fill, z)
+            if slave is not None:
+                _segment(ax, slave.segment_at(t_ns), edge, fill, z)
+            at = from_s if when == "start" else to_s
+            handles.append(
+                Line2D(
+                    [], [], color=edge, ls=style, marker="o", mfc=fill, label=f"{when}, {at:.1f} s"
+                )
+            )
+            drawn.append(when)
+    if handles:
+        handles.append(Line2D([], [], color="0.35", marker="x", ls="", label="goal p1, p2"))
+    follows = f" behind {master_name}" if master_name else ""
+    what = f", {episode.spec.shape}" if episode.spec is not None else ""
+    title = (
+        f"{episode.drone}{follows}{what} (revision {episode.revision}): {from_s:.1f}–{to_s:.1f} s"
+    )
+    _finish(ax, title, handles)
+    return TrajectoryPanel(
+        title=title,
+        slave=episode.drone,
+        master=master_name,
+        from_s=from_s,
+        to_s=to_s,
+        formations=drawn,
+    )
+
+
+def trajectory_grid(panels: int) -> tuple[int, int]:
+    """(rows, columns) of a trajectory figure of ``panels`` panels."""
+    cols = 1 if panels <= 1 else 2 if panels <= 4 else 3
+    return -(-panels // cols), cols
+
+
+def trajectory_size_in(panels: int) -> tuple[float, float]:
+    """The trajectory figure's size, inches, for ``panels`` panels."""
+    rows, cols = trajectory_grid(panels)
+    return (TRAJECTORY_PANEL_IN[0] * cols, TRAJECTORY_PANEL_IN[1] * rows)
+
+
+def trajectory_figure(
+    flight: Flight, episodes: Sequence[Episode], path: Path, t0_ns: int | None = None
+) -> list[TrajectoryPanel]:
+    """The xy trajectories (Fig. 4(c)), one panel per slave, and what each panel shows.
+
+    The first panel has every body's whole path; then each slave (up to
+    :data:`MAX_SLAVE_PANELS`) gets its own, over its episode only (so an earlier
+    assignment's path is not drawn over it): its and its master's paths, and the
+    formation polygon O -> p -> p2 -> p1 at the episode's start (grey, dashed,
+    hollow corners) and at its end (the slave's colour, solid, filled).
+    """
+    shown = list(episodes[:MAX_SLAVE_PANELS])
+    t0 = t0_ns if t0_ns is not None else (flight.first_ns or 0)
+    figure = _new_figure(trajectory_size_in(1 + len(shown)))
+    rows, cols = trajectory_grid(1 + len(shown))
+    axes = figure.subplots(rows, cols, squeeze=False).ravel()
+    colours = _colours(list(dict.fromkeys([*flight.bodies, *(e.drone for e in episodes)])))
+    overview = axes[0]
+    for name, track in flight.bodies.items():
+        label = name if track.source == "pose" else f"{name} (sim truth)"
+        _path(overview, track, colours[name], label)
+    grey = "0.35"
+    markers = [
+        Line2D([], [], color=grey, marker="o", mfc="white", ls="", label="start"),
+        Line2D([], [], color=grey, marker="s", ls="", label="end"),
+    ]
+    more = len(episodes) - len(shown)
+    title = "Every body" + (f" ({more} more slaves not drawn)" if more > 0 else "")
+    if not flight.bodies:
+        overview.text(
+            0.5, 0.5, "no poses recorded", ha="center", va="center", transform=overview.transAxes
+        )
+        markers = []
+    _finish(overview, title, markers)
+    panels = [
+        TrajectoryPanel(title=title, slave=None, master=None, from_s=None, to_s=None, formations=[])
+    ]
+    for ax, episode in zip(axes[1:], shown, strict=False):
+        panels.append(_slave_panel(ax, flight, episode, colours, t0))
+    for ax in axes[1 + len(shown) :]:
+        ax.set_axis_off()
+    _save(figure, path)
+    return panels
 
 
 def _spans(t: np.ndarray, flags: Sequence[bool]) -> list[tuple[float, float]]:

@@ -183,7 +183,8 @@ def render_html(summary: ReportSummary) -> str:
     if TRAJECTORY_NAME in summary.figures:
         trajectory = (
             f'<h2>Trajectories</h2>\n<img src="{TRAJECTORY_NAME}" '
-            'alt="xy trajectories of every body, with the formation at the start and the end">'
+            'alt="xy trajectories: every body, then one panel per slave with its formation at '
+            'the start and the end of its episode">'
         )
     slaves = "".join(_slave_section(s, summary) for s in summary.slaves) or (
         "<p>No formation status or assignment in this recording.</p>"

@@ -20,6 +20,21 @@ def error_figure_name(drone: str) -> str:
     return f"error-{drone}.png"
 
 
+class TrajectoryPanel(BaseModel):
+    """One panel of ``trajectory.png``: the overview (``slave`` None) or one slave's."""
+
+    model_config = ConfigDict(frozen=True)
+
+    title: str
+    slave: str | None = Field(description="whose episode it shows; None: every body's path")
+    master: str | None = Field(description="the slave's master, drawn with it")
+    from_s: float | None = Field(description="the episode's start, s since t0")
+    to_s: float | None = Field(description="the episode's end, s since t0")
+    formations: list[Literal["start", "end"]] = Field(
+        description="the formation polygons drawn (none without the master's segment)"
+    )
+
+
 class SlaveReport(BaseModel):
     """One slave: its assignment, its episode and its metrics."""
 
@@ -57,6 +72,9 @@ class ReportSummary(BaseModel):
     bodies: list[str] = Field(description="every body with a trajectory")
     slaves: list[SlaveReport]
     figures: list[str] = Field(description="every PNG written, relative to the directory")
+    trajectory_panels: list[TrajectoryPanel] = Field(
+        default_factory=list, description="what each panel of trajectory.png shows, in order"
+    )
     html: str = HTML_NAME
     reference: PaperReference | None = None
     hold_s: float | None = Field(description="hold window of the time to converge; None: end")

@@ -12,7 +12,7 @@ from matplotlib.image import imread
 
 from services.report import ReportSummary, build_report
 from services.report.build import EmptyRecordingError
-from services.report.figures import DPI, ERROR_SIZE_IN, TRAJECTORY_SIZE_IN
+from services.report.figures import DPI, ERROR_SIZE_IN, trajectory_size_in
 from services.report.flight import load_flight
 from services.report.html import render_html
 from shared.errors import WingmanError
@@ -81,7 +81,7 @@ def report(recorded_run, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path
 def test_the_files_are_written_and_the_pngs_are_valid(report) -> None:
     out, summary = report
     assert summary.figures == ["trajectory.png", "error-d1.png", "error-d2.png"]
-    assert_png(out / "trajectory.png", TRAJECTORY_SIZE_IN)
+    assert_png(out / "trajectory.png", trajectory_size_in(3))
     for name in ("error-d1.png", "error-d2.png"):
         assert_png(out / name, ERROR_SIZE_IN)
     assert (out / "index.html").is_file() and (out / "summary.json").is_file()
