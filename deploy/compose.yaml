@@ -23,7 +23,7 @@ services:
 
   sim:
     profiles: [sim]
-    command: wingman sim --config ${fleet} --prefix ${prefix}
+    command: wingman sim --config ${fleet} --prefix ${prefix} --live   # `wingman pointer` moves the pointer
     depends_on:
       router: {condition: service_healthy}
     restart: on-failure

@@ -28,6 +28,10 @@ ROLES: dict[str, tuple[str, str]] = {
         "services.natnet.main",
         "serve a fleet's bodies (no drones; a scripted pointer) as an OptiTrack NatNet server",
     ),
+    "pointer": (
+        "services.sim.cmd_pointer",
+        "move the simulated pointer live: goto X Y Z, play SCRIPT|FILE, teleop",
+    ),
     "demo": ("services.demo.main", "the simulated fleet, end to end, flying a chain"),
     "experiment": (
         "services.experiment.main",

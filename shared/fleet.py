@@ -8,6 +8,7 @@ import argparse
 import ipaddress
 import math
 import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Annotated, Literal, Self
 
@@ -139,6 +140,23 @@ class Geofence(Section):
         if any(lo >= hi for lo, hi in zip(self.min, self.max, strict=True)):
             raise ValueError(f"geofence min {self.min} must be below max {self.max} on every axis")
         return self
+
+    def breach(self, point: Sequence[float]) -> str:
+        """Why ``point`` (x, y, z, m) is outside the box, e.g. ``"x = 3.50 m is past the
+        geofence's max x = 3.00 m"``; ``""`` inside it (the faces count as inside)."""
+        for axis, value, lo, hi in zip("xyz", point, self.min, self.max, strict=True):
+            if value < lo:
+                return f"{axis} = {value:.2f} m is below the geofence's min {axis} = {lo:.2f} m"
+            if value > hi:
+                return f"{axis} = {value:.2f} m is past the geofence's max {axis} = {hi:.2f} m"
+        return ""
+
+    def clamp(self, point: Sequence[float]) -> tuple[float, float, float]:
+        """The point of the box nearest to ``point``."""
+        x, y, z = (
+            min(max(float(v), lo), hi) for v, lo, hi in zip(point, self.min, self.max, strict=True)
+        )
+        return (x, y, z)
 
 
 class PaperGainsConfig(Section):

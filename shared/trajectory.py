@@ -4,8 +4,10 @@ Two formats, both with times in seconds and poses in the world frame (z up, m):
 
 * TUM (``.tum``, ``.txt``): one body per file, one pose a line,
   ``t x y z qx qy qz qw``, blank lines and ``#`` comments ignored.
-* CSV (``.csv``): a header naming at least ``t,x,y,z,qx,qy,qz,qw`` and
-  optionally ``body``; many bodies may share one file.
+* CSV (``.csv``): a header naming at least ``t,x,y,z`` and the orientation,
+  either ``qx,qy,qz,qw`` or ``yaw_deg`` (a level body's heading, degrees CCW
+  from world x: the easy one to write by hand), and optionally ``body``; many
+  bodies may share one file, its columns in any order.
 
 The simulator's pointer follows such files, and ``wingman mocap --source replay``
 republishes them. A file that does not parse raises :class:`ConfigError` naming
@@ -85,18 +87,30 @@ def read_csv(path: str | Path, body: str | None = None) -> list[PoseSample]:
     with path.open(newline="", encoding="utf-8") as f:
         reader = csv.DictReader(f)
         header = [h.strip() for h in (reader.fieldnames or [])]
-        missing = [c for c in CSV_COLUMNS if c != "body" and c not in header]
+        by_yaw = "yaw_deg" in header and not {"qx", "qy", "qz", "qw"} & set(header)
+        wanted = ("t", "x", "y", "z", "yaw_deg") if by_yaw else CSV_COLUMNS
+        missing = [c for c in wanted if c != "body" and c not in header]
         if missing:
-            raise ConfigError(str(path), [("<header>", 1, f"missing columns {missing}")])
+            raise ConfigError(
+                str(path),
+                [("<header>", 1, f"missing columns {missing} (t,x,y,z; qx,qy,qz,qw or yaw_deg)")],
+            )
         if "body" not in header and body is None:
             raise ConfigError(str(path), [("<header>", 1, "no 'body' column and no body given")])
         out: list[PoseSample] = []
         for row in reader:
             row = {k.strip(): (v or "").strip() for k, v in row.items() if k is not None}
             number = reader.line_num
-            values = _floats(
-                [row[c] for c in ("t", "x", "y", "z", "qx", "qy", "qz", "qw")], path, number
-            )
+            if by_yaw:
+                t, x, y, z, yaw_deg = _floats(
+                    [row[c] for c in ("t", "x", "y", "z", "yaw_deg")], path, number
+                )
+                half = math.radians(yaw_deg) / 2.0
+                values = [t, x, y, z, 0.0, 0.0, math.sin(half), math.cos(half)]
+            else:
+                values = _floats(
+                    [row[c] for c in ("t", "x", "y", "z", "qx", "qy", "qz", "qw")], path, number
+                )
             name = row.get("body") or body
             if not name:
                 raise ConfigError(str(path), [("body", number, "empty body")])

@@ -44,7 +44,6 @@ from services.experiment.graph import (
     scrubbed_environ,
     write_run_files,
 )
-from services.experiment.pointer import PointerPlayer, RelativeScript, start_pose
 from services.experiment.scenarios import TAKEOFF_ALTITUDE_M, Scenario
 from services.launcher.graph import Graph, GraphError
 from services.launcher.state import RunDir
@@ -53,6 +52,7 @@ from services.report.episode import episode_of
 from services.report.flight import load_flight
 from services.report.metrics import Metrics, compute_metrics
 from services.report.summary import ReportSummary
+from services.sim.live_pointer import PointerPlayer, RelativeScript, start_pose
 from shared.bus import Bus, ZenohOptions
 from shared.errors import WingmanError
 from shared.fleet import Fleet, load_fleet

@@ -20,7 +20,7 @@ A run's timeline, from the moment every drone hovers at its take-off height:
 
 Scripts are the simulator's own ``--pointer`` language (``services/sim/pointer.py``);
 the runner plays them live, each relative to its first pose, so the pointer
-never jumps when one starts (see :mod:`services.experiment.pointer`).
+never jumps when one starts (see :mod:`services.sim.live_pointer`).
 
 Every drone starts on the ground below its goal in the formation it will be
 given (the pointer at its start pose, every master of a chain at its own start),

@@ -11,7 +11,8 @@ every body at ``sim.rate_hz`` and:
   fleet's ``mocap`` section, ``--no-natnet`` to turn it off);
 * moves the pointer by ``--pointer SCRIPT`` (``services/sim/pointer.py``), and
   with ``--live`` (or ``--pointer zenoh``) puts a non-drone body where a
-  ``PointerSet`` on ``{prefix}/sim/pointer/set`` says;
+  ``PointerSet`` on ``{prefix}/sim/pointer/set`` says (``wingman pointer``),
+  inside the fleet's geofence;
 * publishes the ground truth of every body on ``{prefix}/sim/truth`` at
   ``sim.truth_rate_hz``;
 * loses bodies from the mocap: ``--occlude BODY@Ts+Ds`` (from the start), and
@@ -46,7 +47,7 @@ from services.sim.natnet import (
 )
 from services.sim.pointer import POINTER_HELP, parse_pointer_script, pointer_body
 from shared.bus import Bus, Publisher, add_zenoh_arguments, zenoh_options
-from shared.fleet import Fleet, add_fleet_argument, load_fleet
+from shared.fleet import Fleet, Geofence, add_fleet_argument, load_fleet
 from shared.models.pointer import PointerSet
 from shared.models.sim_events import SimEvent, SimEventKind, SimOcclude
 
@@ -97,17 +98,28 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 class LivePoses:
-    """``PointerSet`` messages applied to the arena's non-drone bodies."""
+    """``PointerSet`` messages applied to the arena's non-drone bodies; a pose outside the
+    fleet's geofence (``control.geofence``) is refused, and counted."""
 
-    def __init__(self, arena: Arena) -> None:
+    def __init__(self, arena: Arena, fence: Geofence | None = None) -> None:
         self.arena = arena
+        self.fence = fence
         self.ignored = 0
+        self.fenced = 0
 
     def __call__(self, message: PointerSet) -> None:
         if message.body not in self.arena.bodies:
             self.ignored += 1
             if self.ignored == 1:
                 log.warning("PointerSet for '%s' ignored: not a scripted body", message.body)
+            return
+        breach = self.fence.breach(message.position) if self.fence is not None else ""
+        if breach:
+            self.fenced += 1
+            if self.fenced == 1 or self.fenced % 1000 == 0:
+                log.warning(
+                    "PointerSet for '%s' refused (%d so far): %s", message.body, self.fenced, breach
+                )
             return
         pose = Pose(message.position, quaternion_from_euler(0.0, 0.0, message.yaw))
         self.arena.set_motion(message.body, still(pose))
@@ -191,7 +203,8 @@ def run(args: argparse.Namespace) -> int:
             for drone in arena.drones.values():
                 drone.on_pcmd = events.pcmd
             if live:
-                bus.subscribe(bus.keys.sim_pointer_set(), PointerSet, LivePoses(arena))
+                poses = LivePoses(arena, fleet.control.geofence)
+                bus.subscribe(bus.keys.sim_pointer_set(), PointerSet, poses)
             if not args.no_natnet:
                 options = natnet_options_from_fleet(
                     fleet,

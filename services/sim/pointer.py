@@ -28,7 +28,7 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol
+from typing import ClassVar, Protocol
 
 import numpy as np
 
@@ -58,6 +58,18 @@ class PointerScript(Protocol):
         """World position (3,) m and quaternion (x, y, z, w) at ``t`` s."""
         ...
 
+    @property
+    def span_s(self) -> float:
+        """Seconds after which the script holds still (``Still``, ``fig4``, ``fig5``, a
+        file) or repeats itself (``line``, ``circle``): every pose it will take is
+        taken in ``[0, span_s]``."""
+        ...
+
+    @property
+    def repeats(self) -> bool:
+        """Whether it goes on for ever (``line``, ``circle``) rather than end at ``span_s``."""
+        ...
+
 
 @dataclass(frozen=True)
 class Still:
@@ -65,9 +77,14 @@ class Still:
 
     position: tuple[float, float, float]
     yaw: float = 0.0
+    repeats: ClassVar[bool] = False
 
     def pose_at(self, t: float) -> Pose:
         return np.array(self.position, dtype=float), quaternion_from_yaw(self.yaw)
+
+    @property
+    def span_s(self) -> float:
+        return 0.0
 
 
 def _smoothstep(a: float) -> float:
@@ -84,6 +101,7 @@ class Move:
     offset: tuple[float, float, float]
     hold_s: float = 2.0
     move_s: float = 1.0
+    repeats: ClassVar[bool] = False
 
     def pose_at(self, t: float) -> Pose:
         a = (
@@ -93,6 +111,10 @@ class Move:
         )
         p = np.array(self.position, dtype=float) + a * np.array(self.offset, dtype=float)
         return p, quaternion_from_yaw(self.yaw)
+
+    @property
+    def span_s(self) -> float:
+        return self.hold_s + max(0.0, self.move_s)
 
 
 @dataclass(frozen=True)
@@ -104,12 +126,17 @@ class Line:
     direction: tuple[float, float, float]
     length: float = 1.0
     speed: float = 0.25
+    repeats: ClassVar[bool] = True
 
     def pose_at(self, t: float) -> Pose:
         travelled = (self.speed * max(0.0, t)) % (2 * self.length)
         s = travelled if travelled <= self.length else 2 * self.length - travelled
         p = np.array(self.position, dtype=float) + s * np.array(self.direction, dtype=float)
         return p, quaternion_from_yaw(self.yaw)
+
+    @property
+    def span_s(self) -> float:
+        return 2.0 * self.length / self.speed
 
 
 @dataclass(frozen=True)
@@ -124,6 +151,7 @@ class Circle:
     radius: float = 0.5
     speed: float = 0.25
     face_tangent: bool = False
+    repeats: ClassVar[bool] = True
 
     def pose_at(self, t: float) -> Pose:
         angle = self.speed * max(0.0, t) / self.radius
@@ -132,15 +160,24 @@ class Circle:
         yaw = angle + math.pi / 2 if self.face_tangent else self.yaw
         return p, quaternion_from_yaw(yaw)
 
+    @property
+    def span_s(self) -> float:
+        return 2.0 * math.pi * self.radius / self.speed
+
 
 @dataclass(frozen=True)
 class FromFile:
     """A recorded trajectory, its first sample at ``t = 0``."""
 
     track: Track
+    repeats: ClassVar[bool] = False
 
     def pose_at(self, t: float) -> Pose:
         return self.track.pose_at(float(self.track.t[0]) + t)
+
+    @property
+    def span_s(self) -> float:
+        return self.track.duration
 
 
 def _kv(text: str) -> dict[str, str]:
@@ -163,6 +200,20 @@ def _axis(text: str) -> tuple[float, float, float]:
     if base is None:
         raise ValueError(f"'{text}' is not an axis (x, y, z, -x, ...)")
     return (sign * base[0], sign * base[1], sign * base[2])
+
+
+def _number(kv: dict[str, str], key: str, default: float, minimum: float | None = None) -> float:
+    """``kv[key]`` as a finite number, positive (or at least ``minimum``); else ValueError."""
+    text = kv.get(key)
+    try:
+        value = default if text is None else float(text)
+    except ValueError:
+        raise ValueError(f"{key}={text} is not a number") from None
+    ok = math.isfinite(value) and (value > 0 if minimum is None else value >= minimum)
+    if not ok:
+        need = "a positive number" if minimum is None else f"a number ≥ {minimum:g}"
+        raise ValueError(f"{key}={text} must be {need}")
+    return value
 
 
 def pointer_body(fleet: Fleet) -> BodyConfig | None:
@@ -201,34 +252,36 @@ def parse_pointer_script(spec: str, fleet: Fleet) -> PointerScript:
             norm = float(np.linalg.norm(d))
             if norm < 1e-9:
                 raise ValueError(f"the pointer starts on top of {toward}")
-            distance = float(kv.get("distance", 1.0 if kind == "fig4" else 1.5))
+            distance = _number(kv, "distance", 1.0 if kind == "fig4" else 1.5, minimum=0.0)
             sign = 1.0 if kind == "fig4" else -1.0
             offset = sign * distance * d / norm
             return Move(
                 start,
                 yaw,
                 (float(offset[0]), float(offset[1]), 0.0),
-                hold_s=float(kv.get("hold", 2.0)),
-                move_s=float(kv.get("move", 1.0)),
+                hold_s=_number(kv, "hold", 2.0, minimum=0.0),
+                move_s=_number(kv, "move", 1.0, minimum=0.0),
             )
         if kind == "line":
             return Line(
                 start,
                 yaw,
                 _axis(kv.get("dir", "x")),
-                length=float(kv.get("length", 1.0)),
-                speed=float(kv.get("speed", 0.25)),
+                length=_number(kv, "length", 1.0),
+                speed=_number(kv, "speed", 0.25),
             )
         if kind == "circle":
             return Circle(
                 start,
                 yaw,
-                radius=float(kv.get("radius", 0.5)),
-                speed=float(kv.get("speed", 0.25)),
+                radius=_number(kv, "radius", 0.5),
+                speed=_number(kv, "speed", 0.25),
                 face_tangent=kv.get("face") == "tangent",
             )
     except KeyError as err:
         raise ValueError(f"pointer script '{spec}': {err.args[0]}") from None
+    except ValueError as err:
+        raise ValueError(f"pointer script '{spec}': {err}") from None
     raise ValueError(f"unknown pointer script '{spec}'; {POINTER_HELP}")
 
 

@@ -16,7 +16,6 @@ import pytest
 import yaml
 
 from services.experiment.graph import Endpoints, compose_data, fleet_data, write_run_files
-from services.experiment.pointer import PointerPlayer, PointerPose, RelativeScript, start_pose
 from services.experiment.scenarios import (
     SCENARIOS,
     TAKEOFF_ALTITUDE_M,
@@ -28,6 +27,7 @@ from services.launcher.expand import drone_groups, group_name
 from services.launcher.project import add_selection_arguments, load_plan
 from services.report.metrics import Metrics
 from services.report.summary import SlaveReport
+from services.sim.live_pointer import PointerPlayer, PointerPose, RelativeScript, start_pose
 from shared.fleet import ControlConfig, Fleet, SimDynamicsConfig
 from shared.geometry import FormationShape, formation_error, segment_from_pose
 from shared.models import Law
