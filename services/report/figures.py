@@ -33,7 +33,7 @@ from matplotlib.lines import Line2D
 
 from services.report.episode import NS_PER_S, Episode
 from services.report.flight import BodyTrack, Flight
-from services.report.metrics import FAILSAFE_STATES, Metrics
+from services.report.metrics import FAILSAFE_STATES, Metrics, flight_samples
 from services.report.reference import PaperReference
 from services.report.summary import TrajectoryPanel
 from shared.errors import GeometryError
@@ -118,7 +118,11 @@ def _finish(ax: Axes, title: str, handles: list[Line2D] | None = None) -> None:
 
 
 def _episode_end_ns(flight: Flight, episode: Episode) -> int:
-    """The end of a slave's episode: its last status, or its last pose if that is later."""
+    """The end of a slave's episode: its last status in flight (the end of the flight,
+    as its metrics count it); without one, its last status or pose, whichever is later."""
+    flown = flight_samples(episode.series)
+    if flown.size:
+        return int(episode.t_ns[flown[-1]])
     slave = flight.bodies.get(episode.drone)
     ends = [int(t) for t in episode.t_ns[-1:]]
     if slave is not None and slave.t_ns.size:
