@@ -55,11 +55,9 @@ def test_pointer_goto_moves_the_pointer_the_mocap_sees(tmp_path: Path) -> None:
                 interval=0.1,
                 what="the pointer at its start in the mocap",
             )
+            goto = ["goto", "0.5", "-0.5", "1.2", "--yaw", "30"]
             done = subprocess.run(
-                wingman_command(
-                    "pointer", "goto", "0.5", "-0.5", "1.2", "--yaw", "30",
-                    "--config", str(tmp_path / "fleet.yaml"),
-                ),  # fmt: skip
+                wingman_command("pointer", *goto, "--config", str(tmp_path / "fleet.yaml")),
                 env=env,
                 cwd=ROOT,
                 capture_output=True,
