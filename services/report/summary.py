@@ -20,6 +20,21 @@ def error_figure_name(drone: str) -> str:
     return f"error-{drone}.png"
 
 
+class TrajectoryPanel(BaseModel):
+    """One panel of ``trajectory.png``: the overview (``slave`` None) or one slave's."""
+
+    model_config = ConfigDict(frozen=True)
+
+    title: str
+    slave: str | None = Field(description="whose episode it shows; None: every body's path")
+    master: str | None = Field(description="the slave's master, drawn with it")
+    from_s: float | None = Field(description="the episode's start, s since t0")
+    to_s: float | None = Field(description="the episode's end, s since t0")
+    formations: list[Literal["start", "end"]] = Field(
+        description="the formation polygons drawn (none without the master's segment)"
+    )
+
+
 class SlaveReport(BaseModel):
     """One slave: its assignment, its episode and its metrics."""
 
@@ -32,7 +47,10 @@ class SlaveReport(BaseModel):
     position_tolerance_m: float = Field(description="Δ, m")
     yaw_tolerance_deg: float = Field(description="δ, deg")
     tolerances_from: Literal["assignment", "default"]
-    start_ns: int = Field(description="log time of the episode's start (the assignment), ns")
+    start_ns: int = Field(
+        description="log time of the episode's start (the assignment, or the take-off after "
+        "it, or --from), ns"
+    )
     start_s: float = Field(description="the episode's start, s since the report's t0")
     figure: str = Field(description="its error figure, relative to the report directory")
     metrics: Metrics
@@ -44,11 +62,19 @@ class ReportSummary(BaseModel):
     model_config = ConfigDict(frozen=True)
 
     sources: list[str] = Field(description="the recording files given")
-    t0_ns: int | None = Field(description="the first message the report read, log time, ns")
-    duration_s: float = Field(description="first to last message the report read, s")
+    t0_ns: int | None = Field(
+        description="the recording's first pose, status or assignment, log time, ns: "
+        "every time in seconds is since then"
+    )
+    from_s: float | None = Field(default=None, description="the window's start (--from), s")
+    to_s: float | None = Field(default=None, description="the window's end (--to), s")
+    duration_s: float = Field(description="first to last message reported (in the window), s")
     bodies: list[str] = Field(description="every body with a trajectory")
     slaves: list[SlaveReport]
     figures: list[str] = Field(description="every PNG written, relative to the directory")
+    trajectory_panels: list[TrajectoryPanel] = Field(
+        default_factory=list, description="what each panel of trajectory.png shows, in order"
+    )
     html: str = HTML_NAME
     reference: PaperReference | None = None
     hold_s: float | None = Field(description="hold window of the time to converge; None: end")
