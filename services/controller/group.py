@@ -80,12 +80,17 @@ class ControllerGroup:
 
     def on_frame(self, frame: MocapFrame) -> None:
         """One frame for every controller: on the board once, then each one's tick."""
+        if self._stop.is_set():
+            return  # stopping: the session may close under a put
         now = self._clock()
         self.board.update(frame, now)
         for controller in self.controllers:
             try:
                 controller.on_board(now)
             except Exception:
+                if self._stop.is_set():  # a frame in flight met the closing session
+                    log.debug("%s: frame %d dropped while stopping", controller.id, frame.frame_seq)
+                    return
                 log.exception("%s: frame %d failed", controller.id, frame.frame_seq)
 
     def on_status(self, status: FormationStatus) -> None:
@@ -100,4 +105,6 @@ class ControllerGroup:
                 try:
                     controller.tick(frame=False)
                 except Exception:
+                    if self._stop.is_set():
+                        return
                     log.exception("%s: timer tick failed", controller.id)
