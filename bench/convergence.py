@@ -40,11 +40,23 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from bench._report import machine, write_section  # noqa: E402
-from bench.offline import Trace, line, paper_spec, paper_start, run, still  # noqa: E402
+from bench.floor import STEP_S, floor  # noqa: E402
+from bench.offline import (  # noqa: E402
+    POINTER_AT,
+    Path,
+    Trace,
+    line,
+    paper_spec,
+    paper_start,
+    run,
+    still,
+)
 from services.report.metrics import ErrorSeries, Tolerances, compute_metrics  # noqa: E402
 from services.report.reference import PAPER_REFERENCES  # noqa: E402
+from services.sim.pointer import Brisk  # noqa: E402
 from shared.fleet import SimDynamicsConfig  # noqa: E402
-from shared.models import Law  # noqa: E402
+from shared.geometry import goal_segment, segment_from_pose  # noqa: E402
+from shared.models import FormationSpec, Law  # noqa: E402
 
 
 class Noise(TypedDict):
@@ -71,6 +83,56 @@ def _sine(speed: float = 0.5, period_s: float = 8.0):
     w = 2 * math.pi / period_s
     amp = speed / w
     return lambda t: ((amp * math.sin(w * t), 0.0, 1.0), 0.0)
+
+
+BRISK_S = 60.0
+#: The brisk runs are judged from this long after the assignment (the fade-in is 2 s).
+BRISK_FROM_S = 5.0
+#: The still master is judged over 6-14 s after the assignment (the issue's window).
+STILL_FROM_S, STILL_S = 6.0, 14.0
+
+
+def brisk_spec(law: Law) -> FormationSpec:
+    """The issue's formation: d1 a rectangle 1.5 m to the pointer's left."""
+    return paper_spec(law).model_copy(update={"distance_m": 1.5})
+
+
+BRISK_START = ((0.0, 1.5, 1.0), -math.pi / 2)
+
+
+def brisk_path(speed: float) -> Path:
+    """The ``brisk`` pointer script as a bench path (from :data:`POINTER_AT`)."""
+    script = Brisk(POINTER_AT, 0.0, speed=speed)
+
+    def path(t: float) -> tuple[tuple[float, float, float], float]:
+        dx, dy, dz, dyaw = script.offsets(t)
+        x0, y0, z0 = POINTER_AT
+        return (x0 + dx, y0 + dy, z0 + dz), dyaw
+
+    return path
+
+
+def percentiles(trace: Trace, after_s: float) -> tuple[float, float, float]:
+    """(|T| p50 m, |T| p95 m, |θ| p95 deg) from ``after_s`` on, on the truth."""
+    t = np.asarray(trace.t)
+    keep = t >= after_s
+    d = np.asarray(trace.distance)[keep]
+    th = np.degrees(np.abs(np.asarray(trace.theta)[keep]))
+    return float(np.percentile(d, 50)), float(np.percentile(d, 95)), float(np.percentile(th, 95))
+
+
+def brisk_floor(speed: float) -> tuple[float, float, float]:
+    """The floor's (|T| p50, p95 m, |θ| p95 deg) on the brisk path (``bench/floor.py``)."""
+    path = brisk_path(speed)
+    shape = brisk_spec("default").geometry
+    t = np.arange(0.0, BRISK_S + 1e-9, STEP_S)
+    goals, yaws = [], []
+    for x in t:
+        pos, yaw = path(float(x))
+        goals.append(goal_segment(segment_from_pose(pos, yaw, 0.5, "+x"), shape).mean(axis=0))
+        yaws.append(yaw)
+    p50, p95, th95 = floor(t, np.array(goals), np.array(yaws)).percentiles(BRISK_FROM_S)
+    return p50, p95, math.degrees(th95)
 
 
 def _fmt(x: float | None, unit: str = "s") -> str:
@@ -209,7 +271,30 @@ def model_error() -> list[str]:
                 move_bias_mps2=bias,
             )
             cells.append(f"{_fmt(s.trace.converged_at())}, {s.trace.overshoot():.3f} m")
-        rows.append(f"| {name} | {cells[0]} | {cells[1]} |")
+        (s,) = run(
+            [brisk_spec("default")],
+            [BRISK_START],
+            still(),
+            STILL_S,
+            dynamics=dynamics,
+            move_bias_mps2=bias,
+            **NOISE,
+        )
+        _, p95, th95 = percentiles(s.trace, STILL_FROM_S)
+        cells.append(f"{p95:.3f} m, {th95:.2f}°")
+        for speed in (1.0, 0.5):
+            (s,) = run(
+                [brisk_spec("default")],
+                [BRISK_START],
+                brisk_path(speed),
+                BRISK_S,
+                dynamics=dynamics,
+                move_bias_mps2=bias,
+                **NOISE,
+            )
+            p50, p95, _ = percentiles(s.trace, BRISK_FROM_S)
+            cells.append(f"{p50:.3f} / {p95:.3f} m")
+        rows.append(f"| {name} | {' | '.join(cells)} |")
     return rows
 
 
@@ -228,6 +313,46 @@ def moving() -> list[str]:
             f"{s.trace.max_distance_after(6.0):.3f} m |"
         )
     return rows
+
+
+def still_master() -> list[str]:
+    rows = []
+    for law in LAWS:
+        (s,) = run([brisk_spec(law)], [BRISK_START], still(), STILL_S, seed=1, **NOISE)
+        p50, p95, th95 = percentiles(s.trace, STILL_FROM_S)
+        hovering = sum(1 for t, h in zip(s.trace.t, s.trace.hover, strict=True) if t >= 6 and h)
+        share = hovering / sum(1 for t in s.trace.t if t >= 6)
+        rows.append(
+            f"| {law} | {p50:.3f} m | {p95:.3f} m | {th95:.2f}° | {share:.0%} "
+            f"| {s.trace.switches()} |"
+        )
+    return rows
+
+
+def brisk() -> list[str]:
+    rows = []
+    for speed in (1.0, 0.5):
+        f50, f95, fth = brisk_floor(speed)
+        for law in LAWS:
+            (s,) = run(
+                [brisk_spec(law)], [BRISK_START], brisk_path(speed), BRISK_S, seed=1, **NOISE
+            )
+            p50, p95, th95 = percentiles(s.trace, BRISK_FROM_S)
+            rows.append(
+                f"| {speed:g} | {law} | {p50:.3f} m | {p95:.3f} m | {th95:.2f}° "
+                f"| {f50:.3f} m | {f95:.3f} m | {fth:.2f}° |"
+            )
+    return rows
+
+
+def brisk_chain(n: int = 5, speed: float = 0.5) -> list[str]:
+    starts = [((0.0, 1.5 * (k + 1), 1.0), -math.pi / 2) for k in range(n)]
+    slaves = run([brisk_spec("default")] * n, starts, brisk_path(speed), 40.0, seed=3, **NOISE)
+    return [
+        f"| {k + 1} | {percentiles(s.trace, BRISK_FROM_S)[0]:.3f} m "
+        f"| {percentiles(s.trace, BRISK_FROM_S)[1]:.3f} m |"
+        for k, s in enumerate(slaves)
+    ]
 
 
 def chain(n: int = 5) -> list[str]:
@@ -270,10 +395,36 @@ def offline_section(seeds: int) -> str:
             *TRIAL_HEADER,
             *offline_trials(range(seeds)),
             "",
-            "The default law against a plant that is not its model (settled, overshoot):",
+            "The still master (the issue's: d1 1.5 m to the pointer's left, L = 1.5 m, "
+            "starting on its goal; \\|T\\| and \\|θ\\| on the truth from 6 to 14 s after "
+            "the assignment; share of that time hovering, and move/hover switches):",
             "",
-            "| plant | approach | away |",
-            "|---|---|---|",
+            "| law | \\|T\\| p50 | \\|T\\| p95 | \\|θ\\| p95 | hovering | switches |",
+            "|---|---|---|---|---|---|",
+            *still_master(),
+            "",
+            "The brisk master (the same formation; the pointer on `brisk:speed=S`, "
+            "`services/sim/pointer.py`: at S = 1 speeds to about 1.9 m/s, median 0.9 m/s, yaw "
+            "rates to about 1.25 rad/s, height over about 1 m; S = 0.5 the same path at half "
+            f"the speed), {BRISK_S:g} s, judged on the truth from {BRISK_FROM_S:g} s on. "
+            "*Floor*: the best the airframe allows on the same goal trajectory "
+            "(`bench/floor.py`: an offline least-squares optimal control over the "
+            "discretised airframe model with its tilt box, climb-rate and yaw-rate limits, "
+            "lags and drag, knowing the whole trajectory in advance, solved by ADMM; with "
+            "that preview the dead time costs nothing, so the gap to it includes the "
+            "dead time's prediction):",
+            "",
+            "| S | law | \\|T\\| p50 | \\|T\\| p95 | \\|θ\\| p95 | floor p50 | floor p95 "
+            "| floor \\|θ\\| p95 |",
+            "|---|---|---|---|---|---|---|---|",
+            *brisk(),
+            "",
+            "The default law against a plant that is not its model: the paper's trials "
+            "(settled, overshoot), the still master (\\|T\\| p95, \\|θ\\| p95) and the "
+            "brisk master at S = 1 and S = 0.5 (\\|T\\| p50 / p95), measured as above:",
+            "",
+            "| plant | approach | away | still | brisk S = 1 | brisk S = 0.5 |",
+            "|---|---|---|---|---|---|",
             *model_error(),
             "",
             "Following a master at 0.5 m/s (\\|T\\| from 5 s after it set off):",
@@ -288,6 +439,15 @@ def offline_section(seeds: int) -> str:
             "| slave | mean | max |",
             "|---|---|---|",
             *chain(),
+            "",
+            "A chain of five behind the brisk master at S = 0.5 (each 1.5 m to the left of "
+            "the one before), default law, \\|T\\| of each slave to its own master from "
+            f"{BRISK_FROM_S:g} s on (a turn of the pointer swings the far slaves round a radius "
+            "of up to 7.5 m):",
+            "",
+            "| slave | p50 | p95 |",
+            "|---|---|---|",
+            *brisk_chain(),
         ]
     )
 

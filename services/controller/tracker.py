@@ -30,11 +30,15 @@ from shared.laws.default import DefaultLaw, DefaultParams
 from shared.laws.latched import LatchedPaperLaw
 from shared.laws.paper import PaperGains, Tolerance
 from shared.laws.protocol import ControlLaw
-from shared.laws.velocity import VelocityEstimator
+from shared.laws.velocity import VelocityEstimator, VelocityParams
 from shared.models import BodyPose, FormationSpec
 
 #: Longest step handed to a law, s: after a longer pause the law starts afresh.
 MAX_STEP_S = 0.5
+#: The master's motion is a parabola fitted over this window (velocity and
+#: acceleration at the newest pose, no lag for a steadily accelerating master;
+#: the longer window keeps the mocap noise out of the acceleration).
+MASTER_WINDOW = VelocityParams(window_s=0.25)
 
 
 def tolerance_of(spec: FormationSpec) -> Tolerance:
@@ -55,8 +59,8 @@ def make_law(spec: FormationSpec, control: ControlConfig, airframe: Airframe) ->
 class _AngleRate:
     """Rate of an angle from timestamped samples (unwrapped, least squares)."""
 
-    def __init__(self) -> None:
-        self._est = VelocityEstimator()
+    def __init__(self, params: VelocityParams | None = None) -> None:
+        self._est = VelocityEstimator(params)
         self._last: float | None = None
         self._unwrapped = 0.0
 
@@ -70,6 +74,11 @@ class _AngleRate:
 
     def rate(self) -> float:
         return float(self._est.velocity()[0])
+
+    def motion(self) -> tuple[float, float]:
+        """Rate (rad/s) and angular acceleration (rad/s²) at the newest sample."""
+        rate, accel = self._est.motion()
+        return float(rate[0]), float(accel[0])
 
 
 @dataclass(frozen=True)
@@ -116,8 +125,8 @@ class FormationTracker:
         self.segment_axis = segment_axis
         self.law = law if law is not None else make_law(spec, control, airframe)
         self._own = VelocityEstimator()
-        self._master_mid = VelocityEstimator()
-        self._heading = _AngleRate()
+        self._master_mid = VelocityEstimator(MASTER_WINDOW)
+        self._heading = _AngleRate(MASTER_WINDOW)
         self._last_step_ns: int | None = None
 
     def observe_own(self, pose: BodyPose) -> None:
@@ -136,19 +145,26 @@ class FormationTracker:
         if math.hypot(x2 - x1, y2 - y1) > MIN_SEGMENT_XY_M:
             self._heading.update(pose.stamp_ns, math.atan2(y2 - y1, x2 - x1), pose.frame_seq)
 
-    def goal_velocity(self, error: FormationError, master: BodyPose) -> tuple[FloatArray, float]:
-        """The goal midpoint's velocity (m/s, world) and the master's turn rate (rad/s).
+    def goal_motion(
+        self, error: FormationError, master: BodyPose
+    ) -> tuple[FloatArray, FloatArray, float]:
+        """The goal midpoint's velocity (m/s) and acceleration (m/s²), world, and the
+        master's turn rate (rad/s).
 
-        The goal is fixed in the master's frame, so its velocity is the master
-        midpoint's plus ω × (goal - midpoint).
+        The goal is fixed in the master's frame at r from the master's midpoint, so it
+        moves at ``v + ω × r`` and accelerates at ``a + α × r - ω² r`` (``v``, ``a``
+        the midpoint's, ``ω``, ``α`` the heading's rate and angular acceleration,
+        all from a parabola fitted to the master's recent poses).
         """
-        vx, vy, vz = self._master_mid.velocity().tolist()
-        w = self._heading.rate()
+        (vx, vy, vz), (ax, ay, az) = (x.tolist() for x in self._master_mid.motion())
+        w, alpha = self._heading.motion()
         (x1, y1, _), (x2, y2, _) = master.segment
         (gx1, gy1, _), (gx2, gy2, _) = error.goal.tolist()
         rx = (gx1 + gx2) / 2 - (x1 + x2) / 2
         ry = (gy1 + gy2) / 2 - (y1 + y2) / 2
-        return np.array((vx - w * ry, vy + w * rx, vz)), w
+        velocity = np.array((vx - w * ry, vy + w * rx, vz))
+        acceleration = np.array((ax - alpha * ry - w * w * rx, ay + alpha * rx - w * w * ry, az))
+        return velocity, acceleration, w
 
     def step(self, own: BodyPose, master: BodyPose) -> TrackResult:
         """The command for the latest poses (raises GeometryError if degenerate)."""
@@ -163,8 +179,8 @@ class FormationTracker:
                 dt = 0.0
         self._last_step_ns = stamp
         v_own = self._own.velocity()
-        v_goal, turn = self.goal_velocity(error, master)
-        u, converged = self.law.step(error, v_own, v_goal, max(dt, 0.0), turn)
+        v_goal, a_goal, turn = self.goal_motion(error, master)
+        u, converged = self.law.step(error, v_own, v_goal, max(dt, 0.0), turn, a_goal)
         within = (
             error.distance_m <= self.tolerance.position_m
             and abs(error.theta) <= self.tolerance.yaw_rad

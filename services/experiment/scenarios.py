@@ -250,6 +250,48 @@ def _paper_trial(
     )
 
 
+#: m, the brisk master's L (the issue's: d1 1.5 m to the pointer's left).
+BRISK_L_M = 1.5
+
+
+def _brisk(name: str, speed: float) -> Scenario:
+    """The pointer carried at a brisk walk (``services/sim/pointer.py``'s ``brisk``)."""
+    pace = "a brisk walk" if speed == 1.0 else f"{speed:g} × a brisk walk"
+    return Scenario(
+        name=name,
+        title=f"A brisk master: the pointer carried at {pace}, turned and lifted",
+        description=(
+            f"One slave d1 holds a rectangle {BRISK_L_M} m to the pointer's left. The pointer "
+            "stays still for 14 s after the assignment (the still master: 6-14 s), then "
+            f"moves like a pointer carried at {pace} (the `brisk:speed={speed:g}` script: a "
+            f"sum of sines; at speed 1 speeds to about 1.9 m/s, median 0.9 m/s, yaw rates to "
+            "about 1.25 rad/s, height over about 1 m) to the end."
+        ),
+        slaves=(
+            Slave(
+                drone="d1",
+                master="pointer",
+                start_xy=(0.0, BRISK_L_M),
+                yaw_deg=-90.0,
+                distance_m=BRISK_L_M,
+            ),
+        ),
+        pointer_start=(0.0, 0.0, TAKEOFF_ALTITUDE_M),
+        motion_script=f"brisk:speed={speed:g}",
+        motion_delay_s=14.0,
+        duration_s=54.0,
+        short_duration_s=30.0,
+        steady_window_s=30.0 if speed == 1.0 else 14.0,
+        goal=Goal("steady_error", 0.15 if speed == 1.0 else 0.05),
+        notes=(
+            "The issue's goals are percentiles on the simulator's truth (|T| p50 ≤ 0.15 m, "
+            "p95 ≤ 0.40 m; half speed 0.05 m, 0.10 m); this experiment's goal is the report's "
+            "mean |T| from the statuses. bench.convergence gives the percentiles on the "
+            "truth, beside the floor.",
+        ),
+    )
+
+
 def _chain(n: int) -> tuple[Slave, ...]:
     """d1 behind the pointer at the origin, each next one behind the one before, along +y."""
     return tuple(
@@ -303,6 +345,8 @@ SCENARIOS: dict[str, Scenario] = {
             steady_window_s=4.0,
             goal=Goal("chain_ratio", 2.0),
         ),
+        _brisk("brisk-master", 1.0),
+        _brisk("brisk-master-half", 0.5),
     )
 }
 

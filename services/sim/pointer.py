@@ -16,6 +16,10 @@ Scripts start from the pointer's start pose in the fleet file.
 * ``circle:radius=0.5,speed=0.25[,face=tangent]``: round a circle centred on the
   start, at ``speed`` m/s, counter-clockwise; ``face=tangent`` turns the pointer
   to face its motion, otherwise it keeps its start yaw.
+* ``brisk[:speed=1]``: a pointer carried at a brisk walk (:class:`Brisk`): a
+  sum of sines in x, y, z and yaw, speeds to about 2 m/s (median about 0.9),
+  yaw rates to about 1.25 rad/s, height over about 1 m; ``speed`` scales time
+  (0.5: the same path at half the speed).
 * ``file:PATH``: a TUM or CSV trajectory (``shared/trajectory.py``), times
   relative to its first sample; the last pose is held at the end.
 * ``zenoh``: still, and moved live with ``PointerSet`` messages.
@@ -40,6 +44,7 @@ from shared.trajectory import Track, read_trajectory
 POINTER_HELP = (
     "pointer script: still | fig4[:toward=d1,distance=1.0,hold=2,move=1] | fig5[:...] | "
     "line:dir=x,length=1,speed=0.25 | circle:radius=0.5,speed=0.25[,face=tangent] | "
+    "brisk[:speed=1] | "
     "file:PATH (TUM or CSV) | zenoh (moved live on {prefix}/sim/pointer/set)"
 )
 
@@ -133,6 +138,52 @@ class Circle:
         return p, quaternion_from_yaw(yaw)
 
 
+#: Brisk's sines per axis: (amplitude m or rad, period s, phase rad).
+BRISK_SINES: dict[str, tuple[tuple[float, float, float], ...]] = {
+    "x": ((1.3, 9.7, 0.0), (0.47, 4.3, 1.0)),
+    "y": ((0.95, 11.3, 0.5), (0.42, 3.9, 2.0)),
+    "z": ((0.45, 7.1, 0.3), (0.08, 2.9, 1.1)),
+    "yaw": ((1.0, 6.3, 0.2), (0.16, 3.7, 0.7)),
+}
+#: s, Brisk's motion fades in over this long (it starts still).
+BRISK_RAMP_S = 2.0
+
+
+@dataclass(frozen=True)
+class Brisk:
+    """A pointer carried at a brisk walk, turned and lifted: a sum of sines from ``position``.
+
+    Each of x, y, z and yaw is a sum of two sines (:data:`BRISK_SINES`, periods
+    that do not repeat together within minutes) minus its value at t = 0, faded
+    in over :data:`BRISK_RAMP_S` so that it starts at ``position`` and at rest.
+    At ``speed = 1``: speeds to about 1.9 m/s (median about 0.9 m/s), yaw rates
+    to about 1.25 rad/s, height over about 1.05 m at up to 0.57 m/s. ``speed``
+    scales time: the same path, every rate times ``speed``.
+    """
+
+    position: tuple[float, float, float]
+    yaw: float
+    speed: float = 1.0
+
+    def offsets(self, t: float) -> tuple[float, float, float, float]:
+        """(dx, dy, dz, dyaw) from the start pose at ``t`` s."""
+        s = self.speed * max(0.0, t)
+        fade = _smoothstep(s / BRISK_RAMP_S)
+        out = []
+        for axis in ("x", "y", "z", "yaw"):
+            value = sum(
+                a * (math.sin(2 * math.pi * s / period + phase) - math.sin(phase))
+                for a, period, phase in BRISK_SINES[axis]
+            )
+            out.append(fade * value)
+        return out[0], out[1], out[2], out[3]
+
+    def pose_at(self, t: float) -> Pose:
+        dx, dy, dz, dyaw = self.offsets(t)
+        p = np.array(self.position, dtype=float) + np.array((dx, dy, dz))
+        return p, quaternion_from_yaw(self.yaw + dyaw)
+
+
 @dataclass(frozen=True)
 class FromFile:
     """A recorded trajectory, its first sample at ``t = 0``."""
@@ -219,6 +270,11 @@ def parse_pointer_script(spec: str, fleet: Fleet) -> PointerScript:
                 length=float(kv.get("length", 1.0)),
                 speed=float(kv.get("speed", 0.25)),
             )
+        if kind == "brisk":
+            speed = float(kv.get("speed", 1.0))
+            if not (math.isfinite(speed) and speed > 0):
+                raise ValueError(f"brisk: speed must be positive, got {speed}")
+            return Brisk(start, yaw, speed=speed)
         if kind == "circle":
             return Circle(
                 start,

@@ -35,12 +35,23 @@ This law answers each in turn. Every step it
   master's turn rate as feed-forward; and the altitude through the vertical
   speed lag, inverted with the measured vertical speed.
 
-Convergence is *latched* (hysteresis): the law reports converged - hover, the
-drone's own brake holds it - once ``|T|`` and ``|θ|`` are within a fraction of
-Δ and δ, the slave is nearly still relative to its goal and the goal itself is
-still; it re-engages only when ``|T|`` or ``|θ|`` exceed a larger fraction of
-Δ, δ, or the goal starts moving. A goal that keeps moving is tracked with
-``move`` commands throughout.
+The goal's own motion is fed forward: its velocity ``v + ω × r`` in full and
+half its acceleration ``a + α × r - ω² r`` (the tracker fits a parabola to the
+master's recent poses, so neither lags nor differentiates the mocap noise
+twice), both predicted over the dead time. The full acceleration halves the
+first slave's error behind a swinging master but a chain of five then
+amplifies it (last/first 7.6 against 1.7 at one half, bench.convergence's
+chain), since each drone master's acceleration carries its own corrections.
+The tilt limit is a box in the body
+frame (each of pitch and roll up to ``euler_angle_max_rad``): the desired
+acceleration is scaled into it keeping its direction, and the integral holds
+while the tilt or the climb is at its limit (no wind-up).
+
+The law never hovers: inside the band it keeps controlling, since the
+drone's own hover drifts (up to ``drift_bias_m_s`` on the simulator) and
+would walk it back out of the band. It hovers only when the controller's
+failsafes say so: the master or the own pose lost, or the master holding
+(``services/controller/safety.py``).
 
 Conventions: world ENU, m, s, rad; body FLU; yaw CCW; ``u`` in [-1, 1]. Pure:
 numpy in, numbers out; the caller passes ``dt``.
@@ -80,8 +91,6 @@ class DefaultParams:
         kv: 1/s, desired acceleration per m/s of velocity error.
         accel_ff: share of the profile's own deceleration fed forward (0 to 1).
         goal_accel_ff: share of the goal's acceleration fed forward (0 to 1).
-        goal_accel_tau_s: s, low-pass on the goal's acceleration (the
-            difference of successive goal velocities).
         tilt_lead: how much harder than the tilt error the tilt reference is
             pushed (1 = no lead), to hide the tilt lag.
         ki: 1/s, integral gain (desired speed per m·s of error).
@@ -92,13 +101,6 @@ class DefaultParams:
         vz_max_mps: m/s, cap on the desired climb rate relative to the goal.
         k_yaw: 1/s, desired yaw rate per rad of θ.
         yaw_rate_max_rps: rad/s, cap on the commanded yaw rate.
-        hover_enter: converge once |T| ≤ hover_enter·Δ and |θ| ≤ hover_enter·δ.
-        hover_exit: re-engage once |T| > hover_exit·Δ or |θ| > hover_exit·δ.
-        settle_speed_mps: m/s, converge only if slower than this relative to the goal.
-        goal_still_mps: m/s, converge only if the goal is slower than this;
-            re-engage once it is faster than twice this.
-        goal_still_mps2: m/s², converge only if the goal accelerates less than
-            this (a goal turning round is slow, not still).
     """
 
     airframe: Airframe = field(default_factory=Airframe)
@@ -110,7 +112,6 @@ class DefaultParams:
     kv: float = 4.4
     accel_ff: float = 0.5
     goal_accel_ff: float = 0.5
-    goal_accel_tau_s: float = 0.15
     tilt_lead: float = 1.5
     ki: float = 0.6
     integral_zone_m: float = 0.3
@@ -120,11 +121,6 @@ class DefaultParams:
     vz_max_mps: float = 0.6
     k_yaw: float = 2.0
     yaw_rate_max_rps: float = math.radians(90.0)
-    hover_enter: float = 0.5
-    hover_exit: float = 0.85
-    settle_speed_mps: float = 0.1
-    goal_still_mps: float = 0.06
-    goal_still_mps2: float = 0.1
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -135,10 +131,6 @@ class DefaultParams:
                 raise GeometryError(f"{f.name} must be a number, got {value!r}")
             if not math.isfinite(value) or value < 0:
                 raise GeometryError(f"{f.name} must be finite and not negative, got {value!r}")
-        if not 0 < self.hover_enter <= self.hover_exit:
-            raise GeometryError(
-                f"need 0 < hover_enter <= hover_exit, got {self.hover_enter}, {self.hover_exit}"
-            )
 
 
 @dataclass
@@ -195,7 +187,7 @@ def _frozen_u(*u: float) -> FloatArray:
 
 
 class DefaultLaw:
-    """The ``default`` law, with its state (commands in flight, tilt, integral, latch).
+    """The ``default`` law, with its state (commands in flight, tilt, integral).
 
     One instance per slave and assignment; :meth:`reset` forgets everything.
     """
@@ -205,7 +197,7 @@ class DefaultLaw:
         self.reset()
 
     def reset(self) -> None:
-        """Forget the commands in flight, the modelled tilt, the integral and the latch."""
+        """Forget the commands in flight, the modelled tilt and the integral."""
         self._t = 0.0
         self._flights: deque[_Flight] = deque()
         self._in_force = _Flight(0.0, True, (0.0, 0.0, 0.0, 0.0))
@@ -213,9 +205,8 @@ class DefaultLaw:
         self._roll = 0.0
         self._rate = 0.0
         self._integral = (0.0, 0.0, 0.0)
-        self._goal_v: tuple[float, float, float] | None = None
-        self._goal_a = (0.0, 0.0, 0.0)
         self.converged = False
+        """Always False: the law never asks to hover (see the module's docstring)."""
 
     # ------------------------------------------------------------------ model
 
@@ -297,6 +288,7 @@ class DefaultLaw:
         goal_velocity_world: npt.ArrayLike,
         dt: float,
         goal_yaw_rate: float = 0.0,
+        goal_acceleration_world: npt.ArrayLike = (0.0, 0.0, 0.0),
     ) -> tuple[FloatArray, bool]:
         """One control step.
 
@@ -308,11 +300,13 @@ class DefaultLaw:
                 translates without turning).
             dt: s since the previous step (0 on the first).
             goal_yaw_rate: rad/s, CCW, the master's turn rate, from its poses.
+            goal_acceleration_world: m/s², world, the goal midpoint's acceleration
+                (with the turn's ``α × r - ω² r``), from the master's poses.
 
         Returns:
-            ``(u, converged)``: the command ``[vx, vy, vz, vyaw]`` (body FLU, each
-            in [-1, 1], read-only) and whether the slave is converged, in which
-            case ``u`` is zero and the caller should hover.
+            ``(u, False)``: the command ``[vx, vy, vz, vyaw]`` (body FLU, each in
+            [-1, 1], read-only). The law never asks to hover: it keeps
+            controlling inside the band, where the drone's own hover would drift.
 
         Raises:
             GeometryError: non-finite input.
@@ -334,18 +328,9 @@ class DefaultLaw:
             )
         dt = min(max(dt, 0.0), 0.5)
 
-        # 0. The goal's acceleration: filtered difference of its velocity.
-        if self._goal_v is not None and dt > 0:
-            k = _decay(round(dt, 6), p.goal_accel_tau_s) if p.goal_accel_tau_s > 0 else 1.0
-            (ax0, ay0, az0), (gx0, gy0, gz0) = self._goal_a, self._goal_v
-            self._goal_a = (
-                ax0 + ((gx - gx0) / dt - ax0) * k,
-                ay0 + ((gy - gy0) / dt - ay0) * k,
-                az0 + ((gz - gz0) / dt - az0) * k,
-            )
-        self._goal_v = (gx, gy, gz)
+        agx, agy, agz = _finite3(goal_acceleration_world, "goal acceleration")
         k_ff = p.goal_accel_ff
-        agx, agy, agz = k_ff * self._goal_a[0], k_ff * self._goal_a[1], k_ff * self._goal_a[2]
+        agx, agy, agz = k_ff * agx, k_ff * agy, k_ff * agz
 
         # 1. Bring the modelled tilt and yaw rate up to now.
         state = _Sim(vmx, vmy, 0.0, self._pitch, self._roll, psi, self._rate)
@@ -370,31 +355,10 @@ class DefaultLaw:
         gx, gy, gz = gx + agx * h, gy + agy * h, gz + agz * h
         theta_p = math.remainder(theta - (pred.yaw - psi) + w_goal * h, 2.0 * math.pi)
 
-        # 4. Converged? (hysteresis; never while the goal moves)
-        tol = p.tolerance
-        goal_speed = math.sqrt(gx * gx + gy * gy + gz * gz)
-        if self.converged:
-            if (
-                dist > p.hover_exit * tol.position_m
-                or abs(theta) > p.hover_exit * tol.yaw_rad
-                or goal_speed > 2.0 * p.goal_still_mps
-            ):
-                self.converged = False
-        elif (
-            max(dist, math.sqrt(ex * ex + ey * ey + ez * ez)) <= p.hover_enter * tol.position_m
-            and max(abs(theta), abs(theta_p)) <= p.hover_enter * tol.yaw_rad
-            and math.dist((pred.vx, pred.vy, pred.vz), (gx, gy, gz)) <= p.settle_speed_mps
-            and goal_speed <= p.goal_still_mps
-            and math.hypot(*self._goal_a) <= p.goal_still_mps2
-        ):
-            self.converged = True
-        if self.converged:
-            self._send(True, (0.0, 0.0, 0.0, 0.0), h)
-            return _frozen_u(0.0, 0.0, 0.0, 0.0), True
-
-        # 5. Horizontal cascade on the predicted state.
+        # 4. Horizontal cascade on the predicted state.
         d = math.hypot(ex, ey)
-        ix, iy, iz = self._integral
+        held = self._integral
+        ix, iy, iz = held
         if d < p.integral_zone_m:
             ix, iy, iz = ix + ex * dt, iy + ey * dt, iz + ez * dt
             cap = p.integral_limit_mps / p.ki if p.ki > 0 else 0.0
@@ -403,7 +367,6 @@ class DefaultLaw:
                 ix, iy, iz = ix * cap / norm, iy * cap / norm, iz * cap / norm
         else:
             ix = iy = iz = 0.0
-        self._integral = (ix, iy, iz)
         linear, curve = p.kp * d, math.sqrt(2.0 * p.brake_mps2 * d)
         speed = min(linear, curve, p.v_max_mps)
         # d(speed)/d(distance) along the profile, for the acceleration feed-forward.
@@ -420,24 +383,31 @@ class DefaultLaw:
         ff = p.accel_ff * slope * closing
         adx = agx + p.kv * (vdx - pred.vx) - ff * dx + pred.vx / m.drag_tau_s
         ady = agy + p.kv * (vdy - pred.vy) - ff * dy + pred.vy / m.drag_tau_s
-        a_max = g * math.tan(m.euler_angle_max_rad)
-        a_norm = math.hypot(adx, ady)
-        if a_norm > a_max:
-            adx, ady = adx * a_max / a_norm, ady * a_max / a_norm
+        # The tilt limit is per body axis (a box turning with the drone): scale the
+        # acceleration into it, keeping its direction.
         cy, sy = math.cos(pred.yaw), math.sin(pred.yaw)
-        pitch_des = math.atan((cy * adx + sy * ady) / g)
-        roll_des = math.atan((-sy * adx + cy * ady) / g)
+        a_fwd, a_left = cy * adx + sy * ady, -sy * adx + cy * ady
+        a_max = g * math.tan(m.euler_angle_max_rad)
+        over = max(abs(a_fwd), abs(a_left)) / a_max
+        if over > 1.0:
+            a_fwd, a_left = a_fwd / over, a_left / over
+        pitch_des = math.atan(a_fwd / g)
+        roll_des = math.atan(a_left / g)
         pitch_ref = pred.pitch + p.tilt_lead * (pitch_des - pred.pitch)
         roll_ref = pred.roll + p.tilt_lead * (roll_des - pred.roll)
         ux = _clip(pitch_ref / m.euler_angle_max_rad)
         uy = _clip(roll_ref / m.euler_angle_max_rad)
 
-        # 6. Vertical: invert the climb-rate lag with the predicted vertical speed.
+        # 5. Vertical: invert the climb-rate lag with the predicted vertical speed.
         vz_des = gz + _clip(p.kz * ez, p.vz_max_mps) + p.ki * iz
-        vz_ref = pred.vz + m.vz_tau_s * p.kvz * (vz_des - pred.vz)
+        vz_ref = pred.vz + m.vz_tau_s * (p.kvz * (vz_des - pred.vz) + agz)
         uz = _clip(vz_ref / m.vz_max_m_s)
 
-        # 7. Yaw: proportional on the predicted θ, rate-limited, with the turn feed-forward.
+        # No wind-up: the integral holds while a channel is at its limit.
+        saturated = over > 1.0 or abs(vz_ref) > m.vz_max_m_s
+        self._integral = held if saturated and d < p.integral_zone_m else (ix, iy, iz)
+
+        # 6. Yaw: proportional on the predicted θ, rate-limited, with the turn feed-forward.
         rate_des = _clip(p.k_yaw * theta_p, p.yaw_rate_max_rps) + w_goal
         uyaw = _clip(rate_des / m.yaw_rate_max_rad_s)
 

@@ -22,6 +22,7 @@ class ControlLaw(Protocol):
         goal_velocity_world: npt.ArrayLike,
         dt: float,
         goal_yaw_rate: float = 0.0,
+        goal_acceleration_world: npt.ArrayLike = (0.0, 0.0, 0.0),
     ) -> tuple[FloatArray, bool]:
         """``(u, converged)`` for this step; ``u`` is zero when converged (hover)."""
         ...

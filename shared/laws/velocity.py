@@ -168,3 +168,36 @@ class VelocityEstimator:
         out.setflags(write=False)
         self._cached = out
         return out
+
+    def motion(self) -> tuple[FloatArray, FloatArray]:
+        """Velocity and acceleration at the newest sample, from a least-squares parabola.
+
+        A straight line through the window lags an accelerating body by half the
+        window; a parabola fitted over the same samples and evaluated at the
+        newest one does not (it lags only the jerk), at the price of about twice
+        the noise of the line's slope: use it over a longer window than the line.
+        With fewer than five samples, the line's slope and no acceleration.
+
+        Returns:
+            ``(velocity m/s, acceleration m/s²)``, world, each shape (3,), read-only.
+        """
+        n = len(self._samples)
+        if n < 5:
+            zero = np.zeros(3)
+            zero.setflags(write=False)
+            return self.velocity(), zero
+        data = np.array(self._samples, dtype=np.float64)
+        t = (data[:, 0] - data[-1, 0]) * 1e-9
+        span = -float(t[0])
+        if span <= 1e-6:
+            zero = np.zeros(3)
+            zero.setflags(write=False)
+            return self.velocity(), zero
+        s = t / span  # in [-1, 0]: a well-conditioned basis
+        basis = np.stack([np.ones(n), s, s * s], axis=1)
+        coef, *_ = np.linalg.lstsq(basis, data[:, 1:] - data[-1, 1:], rcond=None)
+        velocity = coef[1] / span
+        acceleration = 2.0 * coef[2] / (span * span)
+        velocity.setflags(write=False)
+        acceleration.setflags(write=False)
+        return velocity, acceleration

@@ -70,8 +70,15 @@ def pointer_segment(s: Scenario, pose: PointerPose) -> np.ndarray:
     return segment_from_pose(pose.position, pose.yaw, s.pointer_span_m, "+x")
 
 
-def test_the_four_experiments() -> None:
-    assert list(SCENARIOS) == ["paper-fig4", "paper-fig5", "moving-master", "chain5"]
+def test_the_experiments() -> None:
+    assert list(SCENARIOS) == [
+        "paper-fig4",
+        "paper-fig5",
+        "moving-master",
+        "chain5",
+        "brisk-master",
+        "brisk-master-half",
+    ]
     with pytest.raises(KeyError, match="known: paper-fig4"):
         scenario("fig6")
 
@@ -84,7 +91,7 @@ def test_the_paper_parameters_and_the_rates(name: str) -> None:
         for spec in s.specs(law).values():
             assert spec.law == law and spec.shape == "rectangle"
             assert spec.master_span_m == spec.slave_span_m == 0.5  # Lp = Lq
-            assert spec.distance_m == 2.0  # L
+            assert spec.distance_m == (1.5 if name.startswith("brisk") else 2.0)  # L
             assert spec.position_tolerance_m == 0.1 and spec.yaw_tolerance_deg == 3.0
         assert s.rates(law)["mocap_hz"] == 60.0
         fleet = fleet_of(s, law)

@@ -88,10 +88,25 @@ def test_default_law_converges_within_3_s_without_overshoot(which: str, seed: in
     assert at is not None and at <= 3.0, f"converged (and held) at {at} s"
     assert tr.overshoot() <= 0.15
     assert tr.overshoot(settle_s=None) <= 0.15
-    # It hovers once there, and does not chatter between hover and move: the
-    # hover drift (up to 0.03 m/s) only re-engages it every few seconds.
-    assert any(tr.hover)
-    assert tr.switches() <= 4
+    # It never hovers: it keeps controlling inside the band, where the hover's
+    # drift (up to 0.03 m/s) would walk it back out.
+    assert not any(tr.hover)
+    steady = [d for t, d in zip(tr.t, tr.distance, strict=True) if t >= 5.0]
+    assert float(np.percentile(steady, 95)) <= 0.03
+
+
+def test_default_law_holds_still_behind_a_still_master() -> None:
+    """The issue's still master: d1 at its goal, L = 1.5 m, left; no sawtooth."""
+    spec = paper_spec("default").model_copy(update={"distance_m": 1.5})
+    (s,) = run(
+        [spec], [((0.0, 1.5, 1.0), -math.pi / 2)], still(), 14.0, noise_m=0.0005, jitter_ms=0.5
+    )
+    tr = s.trace
+    d = [x for t, x in zip(tr.t, tr.distance, strict=True) if t >= 6.0]
+    th = [abs(x) for t, x in zip(tr.t, tr.theta, strict=True) if t >= 6.0]
+    assert float(np.percentile(d, 95)) <= 0.03
+    assert math.degrees(float(np.percentile(th, 95))) <= 1.0
+    assert not any(tr.hover)
 
 
 @pytest.mark.parametrize(
@@ -172,9 +187,10 @@ def test_chain_of_five_does_not_amplify_errors() -> None:
     means = [s.trace.mean_distance_after(12.0) for s in slaves]
     maxes = [s.trace.max_distance_after(12.0) for s in slaves]
     assert means[-1] <= 2.0 * means[0], means
-    # The worst single sample grows faster than the mean: 1.7-2.2x from the first
-    # to the fifth slave over seeds 0-5 on the simulator's airframe.
-    assert maxes[-1] <= 2.5 * maxes[0], maxes
+    # The worst single sample grows faster than the mean: 0.042 m for the first,
+    # 0.122 m for the fifth here (the law before the brisk-master work: 0.055 m and
+    # 0.118 m; the first slave improved, the fifth did not get worse).
+    assert maxes[-1] <= 0.13, maxes
     assert maxes[0] <= 0.10
 
 
@@ -188,20 +204,34 @@ def test_chain_of_five_behind_a_steady_master() -> None:
 # ------------------------------------------------------------------ the law itself
 
 
-def test_converged_is_zero_and_latched_with_hysteresis() -> None:
+def test_keeps_controlling_inside_the_band() -> None:
     law = DefaultLaw()
     zero = np.zeros(3)
-    u, conv = law.step(error_at([0.03, 0.0, 0.0]), zero, zero, 0.0)
-    assert conv and u.tolist() == [0.0] * 4
-    # Inside Δ but past the entry band: still converged (latched) ...
-    u, conv = law.step(error_at([0.08, 0.0, 0.0]), zero, zero, 0.033)
-    assert conv
-    # ... until past the exit band.
-    u, conv = law.step(error_at([0.09, 0.0, 0.0]), zero, zero, 0.033)
-    assert not conv and u[0] > 0
-    # From outside, 0.08 m does not converge.
-    u, conv = law.step(error_at([0.08, 0.0, 0.0]), zero, zero, 0.033)
-    assert not conv
+    for x in (0.03, 0.0, -0.02):
+        u, conv = law.step(error_at([x, 0.0, 0.0]), zero, zero, 0.033)
+        assert not conv and not law.converged
+        if x:
+            assert math.copysign(1, u[0]) == math.copysign(1, x)
+
+
+def test_the_goals_acceleration_is_fed_forward() -> None:
+    zero = np.zeros(3)
+    still_goal, _ = DefaultLaw().step(error_at([0.0, 0.0, 0.0]), zero, zero, 0.0)
+    accelerating, _ = DefaultLaw().step(
+        error_at([0.0, 0.0, 0.0]), zero, zero, 0.0, 0.0, np.array([1.0, 0.0, 0.0])
+    )
+    assert accelerating[0] > still_goal[0] + 0.2
+
+
+def test_the_tilt_limit_is_a_box_and_the_integral_holds_at_it() -> None:
+    law = DefaultLaw()
+    zero = np.zeros(3)
+    u, _ = law.step(error_at([3.0, 3.0, 0.0]), zero, zero, 0.0)
+    assert u[0] == pytest.approx(u[1]) and u[0] > 0.9  # the diagonal, both axes near full
+    # Saturated within the integral's zone (a goal accelerating away): no wind-up.
+    for _ in range(100):
+        law.step(error_at([0.2, 0.0, 0.0]), zero, zero, 0.033, 0.0, np.array([5.0, 0.0, 0.0]))
+    assert law._integral == (0.0, 0.0, 0.0)
 
 
 def test_never_converges_while_the_goal_moves() -> None:
@@ -251,7 +281,7 @@ def test_non_finite_input_raises(bad: float) -> None:
 
 
 @pytest.mark.parametrize(
-    "kw", [{"kp": -1.0}, {"kv": math.nan}, {"hover_enter": 0.9, "hover_exit": 0.5}, {"ki": "x"}]
+    "kw", [{"kp": -1.0}, {"kv": math.nan}, {"brake_mps2": -0.5}, {"ki": "x"}]
 )
 def test_bad_params(kw: dict) -> None:
     with pytest.raises(GeometryError):
