@@ -51,16 +51,9 @@ def test_both_trials_converge_for_both_laws(tmp_path: Path, zenoh_router: str) -
             assert not problems, (ident, trial, side, law, problems)
             if law == "default":
                 assert m.translation_converge_s is not None and m.translation_converge_s < 8.0, m
-                # Converged, it hovers (the drone's own brake holds it), re-engaging only
-                # when the hover drift takes it out: no chatter between move and hover.
-                # Its latch is tighter than Δ (docs/controller.md), so it may still be
-                # creeping in when the band is first held: wait for the hover, generously.
-                w.wait(
-                    lambda i=ident: any(  # type: ignore[misc]  # mypy: a lambda with a default
-                        e.kind == "pcmd_hover" for e in w.sim_events(i, since_ns=w.assigned_at(i))
-                    ),
-                    20,
-                    f"{ident} hovering on the wire once converged",
-                )
+                # Converged, it keeps controlling (moves) inside the band: it never
+                # hovers on the wire, where the hover's drift would walk it out again.
                 flips = w.sim_events(ident, since_ns=w.assigned_at(ident))
-                assert len(flips) <= 8, [(e.kind, round(e.sim_time_s, 2)) for e in flips]
+                hovers = [e for e in flips if e.kind == "pcmd_hover"]
+                assert not hovers, [(e.kind, round(e.sim_time_s, 2)) for e in flips]
+
