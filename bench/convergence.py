@@ -43,7 +43,6 @@ from bench._report import machine, write_section  # noqa: E402
 from bench.floor import STEP_S, floor  # noqa: E402
 from bench.offline import (  # noqa: E402
     POINTER_AT,
-    Path,
     Trace,
     line,
     paper_spec,
@@ -51,6 +50,7 @@ from bench.offline import (  # noqa: E402
     run,
     still,
 )
+from bench.offline import Path as PointerPath  # noqa: E402
 from services.report.metrics import ErrorSeries, Tolerances, compute_metrics  # noqa: E402
 from services.report.reference import PAPER_REFERENCES  # noqa: E402
 from services.sim.pointer import Brisk  # noqa: E402
@@ -100,7 +100,7 @@ def brisk_spec(law: Law) -> FormationSpec:
 BRISK_START = ((0.0, 1.5, 1.0), -math.pi / 2)
 
 
-def brisk_path(speed: float) -> Path:
+def brisk_path(speed: float) -> PointerPath:
     """The ``brisk`` pointer script as a bench path (from :data:`POINTER_AT`)."""
     script = Brisk(POINTER_AT, 0.0, speed=speed)
 

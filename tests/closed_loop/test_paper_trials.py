@@ -56,4 +56,3 @@ def test_both_trials_converge_for_both_laws(tmp_path: Path, zenoh_router: str) -
                 flips = w.sim_events(ident, since_ns=w.assigned_at(ident))
                 hovers = [e for e in flips if e.kind == "pcmd_hover"]
                 assert not hovers, [(e.kind, round(e.sim_time_s, 2)) for e in flips]
-

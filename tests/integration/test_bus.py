@@ -162,10 +162,20 @@ def _burst_at_a_held_subscriber(bus: Bus, zenoh_router: str, send: str) -> list[
     got: list[bytes] = []
     release = threading.Event()
     key = bus.keys.formation("d7")
-    bus.subscribe_raw(key, lambda _k, payload: release.wait(10) and got.append(payload))
+
+    def held(_key: str, payload: bytes) -> None:
+        if release.wait(10):
+            got.append(payload)
+
+    bus.subscribe_raw(key, held)
     with Bus(ZenohOptions(connect=(zenoh_router,))) as other:
         release.set()
-        wait_for(lambda: other.put(key, b"probe") or got, what="the subscription")
+
+        def probed() -> bool:
+            other.put(key, b"probe")
+            return bool(got)
+
+        wait_for(probed, what="the subscription")
         release.clear()
         got.clear()
         threading.Timer(0.5, release.set).start()

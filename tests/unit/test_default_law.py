@@ -280,9 +280,7 @@ def test_non_finite_input_raises(bad: float) -> None:
         law.step(error_at([0.2, 0.0, 0.0]), np.zeros(3), np.zeros(3), bad)
 
 
-@pytest.mark.parametrize(
-    "kw", [{"kp": -1.0}, {"kv": math.nan}, {"brake_mps2": -0.5}, {"ki": "x"}]
-)
+@pytest.mark.parametrize("kw", [{"kp": -1.0}, {"kv": math.nan}, {"brake_mps2": -0.5}, {"ki": "x"}])
 def test_bad_params(kw: dict) -> None:
     with pytest.raises(GeometryError):
         DefaultParams(**kw)
