@@ -23,7 +23,7 @@ quadratic part's normal equations ``(GᵀG + εDᵀD + ρI) x = ...`` are
 inverted once (``G`` is the lower-triangular Toeplitz map from the
 references to the positions, so one matrix serves both horizontal axes), the
 box is a projection per step, and the iteration stops when the two copies of
-``u`` agree to 1e-4 of the limit.
+``u`` agree to 1e-5 of the limit.
 
 **Dead time.** With the trajectory known in advance the optimal references
 are simply sent ``dead_time_ms`` early: the floor is the same with or without
@@ -51,8 +51,12 @@ import numpy as np
 import numpy.typing as npt
 
 from shared.airframe import Airframe
+from shared.errors import WingmanError
 
 FloatArray = npt.NDArray[np.float64]
+
+#: share of the limit to which ADMM's two copies of u must agree.
+TOLERANCE = 1e-5
 
 #: s, the discretisation step (the lags' 0.05-0.7 s are resolved exactly by the ZOH).
 STEP_S = 0.04
@@ -71,6 +75,13 @@ def _expm(a: FloatArray) -> FloatArray:
     for _ in range(k):
         out = out @ out
     return out
+
+
+class FloorError(WingmanError):
+    """The floor's solver did not converge."""
+
+    def __init__(self, iterations: int) -> None:
+        super().__init__(f"the floor's ADMM did not converge in {iterations} iterations")
 
 
 def _discrete(a: FloatArray, b: FloatArray, h: float) -> tuple[FloatArray, FloatArray]:
@@ -167,20 +178,28 @@ def _solve(
     free = np.stack([ch.free(x0s[j], n) for j in range(k)], axis=1)
     d = np.eye(n) - np.eye(n, k=-1)
     hess = g.T @ g + smooth * (d.T @ d)
-    rho = float(np.trace(hess)) / n * 1e-3  # converges in some 700 iterations here
+    # ADMM converges fastest with ρ near the geometric mean of the Hessian's extreme
+    # eigenvalues; a tenth of it did best here (a 3 m jump: 622 iterations against
+    # 4952 with ρ = 1e-3·trace/n, which had stopped short at 3000 with 1.6 cm of
+    # error left where the optimum has none).
+    eig = np.linalg.eigvalsh(hess)
+    rho = 0.1 * math.sqrt(max(float(eig[0]), 1e-12) * float(eig[-1]))
     inv = np.linalg.inv(hess + rho * np.eye(n))
     rhs0 = g.T @ (targets - free)
     z = np.zeros((n, k))
     w = np.zeros((n, k))
     x = z
+    tol = TOLERANCE
     for _ in range(iterations):
         x = inv @ (rhs0 + rho * (z - w))
         z_new = project(x + w)
         w = w + x - z_new
         moved = float(np.max(np.abs(z_new - z)))
         z = z_new
-        if float(np.max(np.abs(x - z))) < 1e-4 * ch.limit and moved < 1e-4 * ch.limit:
+        if float(np.max(np.abs(x - z))) < tol * ch.limit and moved < tol * ch.limit:
             break
+    else:
+        raise FloorError(iterations)
     return g @ z + free
 
 
@@ -216,7 +235,7 @@ def floor(
     airframe: Airframe | None = None,
     *,
     smooth: float = 1e-4,
-    iterations: int = 3000,
+    iterations: int = 20000,
 ) -> Floor:
     """The best tracking of ``goal`` (m, world, (n, 3)) and ``goal_yaw`` (rad, (n,)).
 

@@ -129,3 +129,54 @@ def test_lag_is_half_the_window_under_constant_acceleration() -> None:
 def test_bad_params(kw: dict) -> None:
     with pytest.raises(GeometryError):
         VelocityParams(**kw)
+
+
+def parabola(
+    est: VelocityEstimator, v0: float, a: float, n: int, noise_m: float = 0.0, seed: int = 0
+) -> float:
+    """Feed x = v0·t + a·t²/2 at 120 Hz; returns the newest sample's time, s."""
+    rng = random.Random(seed)
+    t = 0.0
+    for i in range(n):
+        t = i / 120.0
+        x = v0 * t + 0.5 * a * t * t + (rng.gauss(0.0, noise_m) if noise_m else 0.0)
+        est.update(10**9 + round(t * 1e9), (x, -x, 0.5 * x), frame_seq=i)
+    return t
+
+
+def test_motion_of_a_parabola_is_exact_at_the_newest_sample() -> None:
+    # The line lags half the window; the parabola has no lag at constant acceleration.
+    est = VelocityEstimator(VelocityParams(window_s=0.25))
+    t = parabola(est, 0.3, 2.0, 200)
+    velocity, acceleration = est.motion()
+    np.testing.assert_allclose(velocity, np.array([1, -1, 0.5]) * (0.3 + 2.0 * t), atol=1e-6)
+    np.testing.assert_allclose(acceleration, np.array([1, -1, 0.5]) * 2.0, atol=1e-6)
+    assert est.velocity()[0] < 0.3 + 2.0 * t - 0.2  # the line's lag, for contrast
+    assert not velocity.flags.writeable and not acceleration.flags.writeable
+
+
+def test_motion_under_mocap_noise_stays_bounded() -> None:
+    # 0.5 mm of position noise over a 0.25 s window at 120 Hz: the acceleration's
+    # noise stays under 0.3 m/s² (about 0.07 here; it scales as noise/window²).
+    est = VelocityEstimator(VelocityParams(window_s=0.25))
+    worst_a = worst_v = 0.0
+    for seed in range(20):
+        est.reset()
+        parabola(est, 1.0, 0.0, 60, noise_m=0.0005, seed=seed)
+        velocity, acceleration = est.motion()
+        worst_v = max(worst_v, abs(float(velocity[0]) - 1.0))
+        worst_a = max(worst_a, abs(float(acceleration[0])))
+    assert worst_v < 0.05
+    assert worst_a < 0.3
+
+
+def test_motion_with_few_samples_is_the_line_and_no_acceleration() -> None:
+    est = VelocityEstimator()
+    feed(est, (1.0, 0.0, 0.0), 4)
+    velocity, acceleration = est.motion()
+    np.testing.assert_allclose(velocity, est.velocity())
+    np.testing.assert_array_equal(acceleration, np.zeros(3))
+    empty = VelocityEstimator()
+    velocity, acceleration = empty.motion()
+    np.testing.assert_array_equal(velocity, np.zeros(3))
+    np.testing.assert_array_equal(acceleration, np.zeros(3))
