@@ -30,7 +30,7 @@ def test_the_box_binds_where_the_target_outruns_it() -> None:
     # step is the optimum (KKT), and the output is the limit's own ramp.
     h, limit, n = 0.1, 0.5, 25
     ch = integrator(h, limit)
-    target = (2.0 * limit * h * np.arange(1, n + 1))[:, None]
+    target = (2.0 * limit * h * np.arange(1, n + 1, dtype=np.float64))[:, None]
     out = _solve(ch, target, [np.zeros(1)], lambda u: np.clip(u, -limit, limit), 1e-4, 20000)
     np.testing.assert_allclose(out[:, 0], limit * h * np.arange(1, n + 1), atol=1e-3)
 
