@@ -1,8 +1,9 @@
 """``wingman experiment NAME [-o DIR] [--short] [--duration S] [--law LAW]``.
 
 Flies one experiment (``paper-fig4``, ``paper-fig5``, ``moving-master``,
-``chain5``; see :mod:`services.experiment.scenarios`) once per law on the
-simulated fleet, each run in ``DIR/<law>/`` with its own process graph,
+``chain5``, ``brisk-master``, ``brisk-master-half``; see
+:mod:`services.experiment.scenarios`) once per law on the simulated fleet,
+each run in ``DIR/<law>/`` with its own process graph,
 recording (``run.mcap``), logs and report (``report/index.html``), then writes
 ``DIR/summary.json`` and ``DIR/index.html``: every run beside the paper's
 numbers. Prints the table.
