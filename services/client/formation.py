@@ -46,7 +46,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     set_.add_argument("--altitude-offset", type=float, help="m above the master's segment")
     set_.add_argument("--position-tolerance", type=float, help="Delta, m")
     set_.add_argument("--yaw-tolerance-deg", type=float, help="delta, deg")
-    set_.add_argument("--law", choices=["paper", "default"])
+    set_.add_argument("--law", choices=["paper", "default", "predictive"])
     set_.add_argument("--dry-run", action="store_true", help="check only; show the result")
 
     list_ = sub.add_parser("list", help="the formation graph, from its roots")

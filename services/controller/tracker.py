@@ -29,6 +29,7 @@ from shared.geometry import (
 from shared.laws.default import DefaultLaw, DefaultParams
 from shared.laws.latched import LatchedPaperLaw
 from shared.laws.paper import PaperGains, Tolerance
+from shared.laws.predictive import PredictiveLaw, PredictiveParams
 from shared.laws.protocol import ControlLaw
 from shared.laws.velocity import VelocityEstimator, VelocityParams
 from shared.models import BodyPose, FormationSpec
@@ -47,12 +48,14 @@ def tolerance_of(spec: FormationSpec) -> Tolerance:
 
 
 def make_law(spec: FormationSpec, control: ControlConfig, airframe: Airframe) -> ControlLaw:
-    """A fresh law instance for ``spec``: 'paper' (Eq. 8, latched) or 'default' (which
-    predicts with ``airframe``)."""
+    """A fresh law instance for ``spec``: 'paper' (Eq. 8, latched), 'default' or
+    'predictive' (both predict with ``airframe``)."""
     tol = tolerance_of(spec)
     if spec.law == "paper":
         g = control.paper_gains
         return LatchedPaperLaw(PaperGains(kx=g.kx, ky=g.ky, kz=g.kz, kyaw=g.kyaw), tol)
+    if spec.law == "predictive":
+        return PredictiveLaw(PredictiveParams(airframe=airframe, tolerance=tol))
     return DefaultLaw(DefaultParams(airframe=airframe, tolerance=tol))
 
 
@@ -147,9 +150,10 @@ class FormationTracker:
 
     def goal_motion(
         self, error: FormationError, master: BodyPose
-    ) -> tuple[FloatArray, FloatArray, float]:
-        """The goal midpoint's velocity (m/s) and acceleration (m/s²), world, and the
-        master's turn rate (rad/s).
+    ) -> tuple[FloatArray, FloatArray, float, FloatArray]:
+        """The goal midpoint's velocity (m/s) and acceleration (m/s²), world, the
+        master's turn rate (rad/s), and the goal's offset r from the master's
+        midpoint (m, world; z 0).
 
         The goal is fixed in the master's frame at r from the master's midpoint, so it
         moves at ``v + ω × r`` and accelerates at ``a + α × r - ω² r`` (``v``, ``a``
@@ -164,7 +168,7 @@ class FormationTracker:
         ry = (gy1 + gy2) / 2 - (y1 + y2) / 2
         velocity = np.array((vx - w * ry, vy + w * rx, vz))
         acceleration = np.array((ax - alpha * ry - w * w * rx, ay + alpha * rx - w * w * ry, az))
-        return velocity, acceleration, w
+        return velocity, acceleration, w, np.array((rx, ry, 0.0))
 
     def step(self, own: BodyPose, master: BodyPose) -> TrackResult:
         """The command for the latest poses (raises GeometryError if degenerate)."""
@@ -179,8 +183,8 @@ class FormationTracker:
                 dt = 0.0
         self._last_step_ns = stamp
         v_own = self._own.velocity()
-        v_goal, a_goal, turn = self.goal_motion(error, master)
-        u, converged = self.law.step(error, v_own, v_goal, max(dt, 0.0), turn, a_goal)
+        v_goal, a_goal, turn, offset = self.goal_motion(error, master)
+        u, converged = self.law.step(error, v_own, v_goal, max(dt, 0.0), turn, a_goal, offset)
         within = (
             error.distance_m <= self.tolerance.position_m
             and abs(error.theta) <= self.tolerance.yaw_rad

@@ -158,6 +158,29 @@ class _Sim:
     dz: float = 0.0
 
 
+@dataclass(frozen=True)
+class Ahead:
+    """The prediction at the moment this step's command takes effect (after the dead time).
+
+    Attributes:
+        slave: the slave's modelled state then; ``dx, dy, dz`` its displacement from now.
+        error: m, world, the goal's position minus the slave's, then.
+        goal_velocity: m/s, world, the goal's velocity then.
+        goal_acceleration: m/s², world, the share of the goal's acceleration fed forward.
+        theta: rad, θ then.
+        dt: s, this step's (clamped) time since the previous.
+        goal_yaw_rate: rad/s, the master's turn rate.
+    """
+
+    slave: _Sim
+    error: tuple[float, float, float]
+    goal_velocity: tuple[float, float, float]
+    goal_acceleration: tuple[float, float, float]
+    theta: float
+    dt: float
+    goal_yaw_rate: float
+
+
 @lru_cache(maxsize=256)
 def _decay(h: float, tau: float) -> float:
     """1 - exp(-h/τ): how far a first-order lag moves toward its reference in h s."""
@@ -279,34 +302,21 @@ class DefaultLaw:
             self._in_force = cmd
         return cmd
 
-    # ------------------------------------------------------------------ step
-
-    def step(
+    def _predict(
         self,
         error: FormationError,
         slave_velocity_world: npt.ArrayLike,
         goal_velocity_world: npt.ArrayLike,
         dt: float,
-        goal_yaw_rate: float = 0.0,
-        goal_acceleration_world: npt.ArrayLike = (0.0, 0.0, 0.0),
-    ) -> tuple[FloatArray, bool]:
-        """One control step.
+        goal_yaw_rate: float,
+        goal_acceleration_world: npt.ArrayLike,
+    ) -> Ahead:
+        """Steps 1-3 of every step: the state when this step's command takes effect.
 
-        Args:
-            error: the slave's formation error now (T world m, θ rad, ψ rad).
-            slave_velocity_world: the slave's velocity, m/s, world, from its poses.
-            goal_velocity_world: the velocity of the slave's goal midpoint, m/s,
-                world, from the master's poses (the master's velocity when it
-                translates without turning).
-            dt: s since the previous step (0 on the first).
-            goal_yaw_rate: rad/s, CCW, the master's turn rate, from its poses.
-            goal_acceleration_world: m/s², world, the goal midpoint's acceleration
-                (with the turn's ``α × r - ω² r``), from the master's poses.
-
-        Returns:
-            ``(u, False)``: the command ``[vx, vy, vz, vyaw]`` (body FLU, each in
-            [-1, 1], read-only). The law never asks to hover: it keeps
-            controlling inside the band, where the drone's own hover would drift.
+        Brings the modelled tilt and yaw rate up to now (dropping the commands that
+        took effect), corrects the slave's velocity estimate for its lag, replays the
+        commands in flight over the dead time, and moves the goal along with its
+        velocity and ``goal_accel_ff`` of its acceleration.
 
         Raises:
             GeometryError: non-finite input.
@@ -352,8 +362,66 @@ class DefaultLaw:
         ex = tx + gx * h + 0.5 * agx * h * h - pred.dx
         ey = ty + gy * h + 0.5 * agy * h * h - pred.dy
         ez = tz + gz * h + 0.5 * agz * h * h - pred.dz
-        gx, gy, gz = gx + agx * h, gy + agy * h, gz + agz * h
         theta_p = math.remainder(theta - (pred.yaw - psi) + w_goal * h, 2.0 * math.pi)
+        return Ahead(
+            slave=pred,
+            error=(ex, ey, ez),
+            goal_velocity=(gx + agx * h, gy + agy * h, gz + agz * h),
+            goal_acceleration=(agx, agy, agz),
+            theta=theta_p,
+            dt=dt,
+            goal_yaw_rate=w_goal,
+        )
+
+    # ------------------------------------------------------------------ step
+
+    def step(
+        self,
+        error: FormationError,
+        slave_velocity_world: npt.ArrayLike,
+        goal_velocity_world: npt.ArrayLike,
+        dt: float,
+        goal_yaw_rate: float = 0.0,
+        goal_acceleration_world: npt.ArrayLike = (0.0, 0.0, 0.0),
+        goal_offset_world: npt.ArrayLike = (0.0, 0.0, 0.0),
+    ) -> tuple[FloatArray, bool]:
+        """One control step.
+
+        Args:
+            error: the slave's formation error now (T world m, θ rad, ψ rad).
+            slave_velocity_world: the slave's velocity, m/s, world, from its poses.
+            goal_velocity_world: the velocity of the slave's goal midpoint, m/s,
+                world, from the master's poses (the master's velocity when it
+                translates without turning).
+            dt: s since the previous step (0 on the first).
+            goal_yaw_rate: rad/s, CCW, the master's turn rate, from its poses.
+            goal_acceleration_world: m/s², world, the goal midpoint's acceleration
+                (with the turn's ``α × r - ω² r``), from the master's poses.
+
+        Returns:
+            ``(u, False)``: the command ``[vx, vy, vz, vyaw]`` (body FLU, each in
+            [-1, 1], read-only). The law never asks to hover: it keeps
+            controlling inside the band, where the drone's own hover would drift.
+
+        Raises:
+            GeometryError: non-finite input.
+        """
+        p = self.params
+        m = p.airframe
+        g = m.gravity_m_s2
+        ahead = self._predict(
+            error,
+            slave_velocity_world,
+            goal_velocity_world,
+            dt,
+            goal_yaw_rate,
+            goal_acceleration_world,
+        )
+        pred, dt, w_goal = ahead.slave, ahead.dt, ahead.goal_yaw_rate
+        ex, ey, ez = ahead.error
+        gx, gy, gz = ahead.goal_velocity
+        agx, agy, agz = ahead.goal_acceleration
+        theta_p = ahead.theta
 
         # 4. Horizontal cascade on the predicted state.
         d = math.hypot(ex, ey)
@@ -411,7 +479,7 @@ class DefaultLaw:
         rate_des = _clip(p.k_yaw * theta_p, p.yaw_rate_max_rps) + w_goal
         uyaw = _clip(rate_des / m.yaw_rate_max_rad_s)
 
-        self._send(False, (ux, uy, uz, uyaw), h)
+        self._send(False, (ux, uy, uz, uyaw), m.dead_time_s)
         return _frozen_u(ux, uy, uz, uyaw), False
 
     def _send(self, hover: bool, u: tuple[float, float, float, float], horizon: float) -> None:

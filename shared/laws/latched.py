@@ -56,6 +56,7 @@ class LatchedPaperLaw:
         dt: float = 0.0,
         goal_yaw_rate: float = 0.0,
         goal_acceleration_world: npt.ArrayLike = (0.0, 0.0, 0.0),
+        goal_offset_world: npt.ArrayLike = (0.0, 0.0, 0.0),
     ) -> tuple[FloatArray, bool]:
         """``(u, converged)``: Eq. 8, or zero (hover) while latched converged."""
         cmd = paper_command(error, self.gains, self.tolerance)

@@ -23,6 +23,7 @@ class ControlLaw(Protocol):
         dt: float,
         goal_yaw_rate: float = 0.0,
         goal_acceleration_world: npt.ArrayLike = (0.0, 0.0, 0.0),
+        goal_offset_world: npt.ArrayLike = (0.0, 0.0, 0.0),
     ) -> tuple[FloatArray, bool]:
         """``(u, converged)`` for this step; ``u`` is zero when converged (hover)."""
         ...

@@ -12,7 +12,7 @@ from shared.geometry import FormationShape, Side
 from shared.models.base import BodyId, Message, StampNs, Vec3
 
 FormationShapeName = Literal["rectangle", "square", "trapezoid"]
-Law = Literal["paper", "default"]
+Law = Literal["paper", "default", "predictive"]
 FormationState = Literal["idle", "tracking", "holding", "failsafe_hover", "landing"]
 
 #: Two lengths closer than this are equal, m.
@@ -52,7 +52,10 @@ class FormationSpec(Message):
     yaw_tolerance_deg: float = Field(
         default=3.0, description="delta, deg: converged once |theta| <= delta"
     )
-    law: Law = Field(default="default", description="'paper' (Eq. 8) or 'default' (ours)")
+    law: Law = Field(
+        default="default",
+        description="'paper' (Eq. 8), 'default' (ours) or 'predictive' (ours, MPC)",
+    )
 
     @model_validator(mode="after")
     def _shape_rules(self) -> Self:
