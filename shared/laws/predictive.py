@@ -7,7 +7,8 @@ command takes effect (the ``default`` law's Smith predictor: the commands in
 flight replayed through the :class:`~shared.airframe.Airframe` over the dead
 time), predicts the goal over a short horizon (the master at constant
 velocity and turn rate: the goal, at ``r`` from the master's midpoint, moves at
-``v`` and turns round it at ``ω``), and solves, over that horizon, for the
+``v`` and turns round it at ``ω``; on top, the goal's acceleration from the
+master's poses, fading with ``accel_fade_s``), and solves, over that horizon, for the
 references that keep the slave on its goal within the airframe's limits:
 
 * **horizontal** (x and y together): the tilt's acceleration follows its
@@ -36,6 +37,15 @@ near the goal shifts the horizontal and vertical targets (no wind-up: it holds
 while a reference is at its limit), against drift the model does not have. Like
 the ``default`` law it never asks to hover.
 
+What limits it is the prediction, not the plan: offline on the brisk master
+at full speed (bench.convergence's path), \|T\| p50 / p95 is 0.565 / 2.14 m
+with the goal at constant velocity, 0.262 / 1.29 m with its acceleration fading
+over 1 s, and 0.028 / 0.41 m when the plan is handed the goal's true future
+over its 1.2 s (an oracle; the floor, which knows all of it, 0.011 / 0.20 m).
+
+Cost: about 1 ms of CPU a step on a loaded 2-core host (the ``default`` law:
+0.1-0.2 ms), most of it ADMM's small matrix products when the box binds.
+
 Conventions: world ENU, m, s, rad; body FLU; yaw CCW; ``u`` in [-1, 1]. Pure:
 numpy in, numbers out; the caller passes ``dt``.
 """
@@ -51,7 +61,7 @@ import numpy.typing as npt
 from shared.airframe import Airframe
 from shared.errors import GeometryError
 from shared.geometry import FloatArray, FormationError
-from shared.laws.default import DefaultLaw, DefaultParams, _clip, _finite3, _frozen_u
+from shared.laws.default import Ahead, DefaultLaw, DefaultParams, _clip, _finite3, _frozen_u
 from shared.laws.paper import Tolerance
 
 
@@ -82,11 +92,11 @@ class PredictiveParams:
     tolerance: Tolerance = field(default_factory=Tolerance)
     step_s: float = 0.1
     horizon_steps: int = 12
-    q_velocity: float = 0.1
+    q_velocity: float = 0.3
     r_change: float = 0.002
     r_change_z: float = 0.01
-    iterations: int = 20
-    accel_fade_s: float = 0.0
+    iterations: int = 12
+    accel_fade_s: float = 1.0
     ki: float = 0.6
     integral_zone_m: float = 0.3
     integral_limit_m: float = 0.15
@@ -294,6 +304,51 @@ class PredictiveLaw(DefaultLaw):
         plan = z.reshape(k, n).T
         return plan, (plan, w.reshape(k, n).T), i
 
+    def _goal_horizon(
+        self,
+        ahead: Ahead,
+        offset: tuple[float, float],
+        acceleration: tuple[float, float, float],
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """The goal's positions (relative to the slave's predicted position) and
+        velocities at the plan's steps: horizontal (N, 2), vertical (N, 1).
+
+        The master at constant velocity ``v = v_goal - ω × r`` and turn rate ω, the
+        goal's offset ``r`` turning with it; with ``accel_fade_s``, the goal's
+        acceleration fading over the horizon on top.
+        """
+        ex, ey, ez = ahead.error
+        gvx, gvy, gvz = ahead.goal_velocity
+        w = ahead.goal_yaw_rate
+        rx, ry = offset
+        tau = self._tau
+        vmx, vmy = gvx + w * ry, gvy - w * rx
+        c, sn = np.cos(w * tau), np.sin(w * tau)
+        rot_x, rot_y = c * rx - sn * ry, sn * rx + c * ry
+        target_xy = np.empty((tau.size, 2))
+        target_xy[:, 0] = ex + vmx * tau + rot_x - rx
+        target_xy[:, 1] = ey + vmy * tau + rot_y - ry
+        velocity_xy = np.empty((tau.size, 2))
+        velocity_xy[:, 0] = vmx - w * rot_y
+        velocity_xy[:, 1] = vmy + w * rot_x
+        target_z = np.asarray((ez + gvz * tau)[:, None], dtype=np.float64)
+        velocity_z = np.full((tau.size, 1), gvz)
+        fade = self.plan_params.accel_fade_s
+        if fade > 0:
+            # The goal's acceleration a·exp(-τ/fade): Δv = a·fade·(1 - e),
+            # Δp = a·fade·(τ - fade·(1 - e)). (Its turn's -ω²r is in r's rotation.)
+            agx, agy, agz = acceleration
+            agx, agy = agx + w * w * rx, agy + w * w * ry
+            e = 1.0 - np.exp(-tau / fade)
+            dv, dp = fade * e, fade * (tau - fade * e)
+            target_xy[:, 0] += agx * dp
+            target_xy[:, 1] += agy * dp
+            velocity_xy[:, 0] += agx * dv
+            velocity_xy[:, 1] += agy * dv
+            target_z[:, 0] += agz * dp
+            velocity_z[:, 0] += agz * dv
+        return target_xy, velocity_xy, target_z, velocity_z
+
     def step(
         self,
         error: FormationError,
@@ -328,38 +383,16 @@ class PredictiveLaw(DefaultLaw):
         )
         s, dt, w = ahead.slave, ahead.dt, ahead.goal_yaw_rate
         ex, ey, ez = ahead.error
-        gvx, gvy, gvz = ahead.goal_velocity
 
-        # The goal over the horizon, relative to the slave's predicted position: the
-        # master at constant velocity v = v_goal - ω × r, the offset r turning at ω.
-        tau = self._tau
-        vmx, vmy = gvx + w * ry, gvy - w * rx
-        c, sn = np.cos(w * tau), np.sin(w * tau)
-        rot_x, rot_y = c * rx - sn * ry, sn * rx + c * ry
+        target_xy, velocity_xy, target_z, velocity_z = self._goal_horizon(
+            ahead, (rx, ry), (agx, agy, agz)
+        )
         ix, iy, iz = self._integral
         d = math.sqrt(ex * ex + ey * ey + ez * ez)
-        target_xy = np.empty((tau.size, 2))
-        target_xy[:, 0] = ex + ix + vmx * tau + rot_x - rx
-        target_xy[:, 1] = ey + iy + vmy * tau + rot_y - ry
-        velocity_xy = np.empty((tau.size, 2))
-        velocity_xy[:, 0] = vmx - w * rot_y
-        velocity_xy[:, 1] = vmy + w * rot_x
-        target_z = np.asarray((ez + iz + gvz * tau)[:, None], dtype=np.float64)
-        velocity_z = np.full((tau.size, 1), gvz)
-        fade = pp.accel_fade_s
-        if fade > 0:
-            # The goal's acceleration a·exp(-τ/fade): Δv = a·fade·(1 - e),
-            # Δp = a·fade·(τ - fade·(1 - e)).
-            # (Its turn's part is already in the rotation of r.)
-            agx, agy = agx - (-w * w * rx), agy - (-w * w * ry)
-            e = 1.0 - np.exp(-tau / fade)
-            dv, dp = fade * e, fade * (tau - fade * e)
-            target_xy[:, 0] += agx * dp
-            target_xy[:, 1] += agy * dp
-            velocity_xy[:, 0] += agx * dv
-            velocity_xy[:, 1] += agy * dv
-            target_z[:, 0] += agz * dp
-            velocity_z[:, 0] += agz * dv
+        target_xy[:, 0] += ix
+        target_xy[:, 1] += iy
+        target_z[:, 0] += iz
+        tau = self._tau
 
         # The slave's state then: tilt acceleration in the world frame at its yaw.
         cy, sy = math.cos(s.yaw), math.sin(s.yaw)
