@@ -26,6 +26,7 @@ never from the poses the laws see. ``--write`` puts the sections in
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import sys
 import tempfile
@@ -69,6 +70,10 @@ class Noise(TypedDict):
 NOISE: Noise = {"noise_m": 0.0005, "jitter_ms": 0.5}
 #: Both laws, the paper's first.
 LAWS: tuple[Law, ...] = ("paper", "default")
+#: The offline tables also fly the model-predictive law.
+OFFLINE_LAWS: tuple[Law, ...] = (*LAWS, "predictive")
+#: The laws flown against model error and in the brisk chain.
+OURS: tuple[Law, ...] = ("default", "predictive")
 OFFLINE = "## Convergence (offline, the simulator's airframe model)"
 CLOSED = "## Convergence (closed loop, real processes)"
 TOL = Tolerances(0.1, 3.0)
@@ -238,7 +243,7 @@ def trial_row(law: str, which: str, runs: Sequence[TrialNumbers]) -> str:
 
 def offline_trials(seeds: range) -> list[str]:
     rows = []
-    for law in LAWS:
+    for law in OFFLINE_LAWS:
         for which in TRIALS:
             runs = []
             for seed in seeds:
@@ -258,12 +263,12 @@ def model_error() -> list[str]:
         "tilt 0.24 rad, drag 2.2 s": ({"euler_angle_max_rad": 0.24, "drag_tau_s": 2.2}, (0, 0)),
         "move bias 0.1 m/s²": ({}, (0.1, -0.1)),
     }
-    for name, (changes, bias) in cases.items():
+    for law, (name, (changes, bias)) in itertools.product(OURS, cases.items()):
         cells = []
         dynamics = SimDynamicsConfig(**changes)
         for which in TRIALS:
             (s,) = run(
-                [paper_spec("default")],
+                [paper_spec(law)],
                 [paper_start(which)],
                 still(),
                 10.0,
@@ -272,7 +277,7 @@ def model_error() -> list[str]:
             )
             cells.append(f"{_fmt(s.trace.converged_at())}, {s.trace.overshoot():.3f} m")
         (s,) = run(
-            [brisk_spec("default")],
+            [brisk_spec(law)],
             [BRISK_START],
             still(),
             STILL_S,
@@ -284,7 +289,7 @@ def model_error() -> list[str]:
         cells.append(f"{p95:.3f} m, {th95:.2f}°")
         for speed in (1.0, 0.5):
             (s,) = run(
-                [brisk_spec("default")],
+                [brisk_spec(law)],
                 [BRISK_START],
                 brisk_path(speed),
                 BRISK_S,
@@ -294,13 +299,13 @@ def model_error() -> list[str]:
             )
             p50, p95, _ = percentiles(s.trace, BRISK_FROM_S)
             cells.append(f"{p50:.3f} / {p95:.3f} m")
-        rows.append(f"| {name} | {' | '.join(cells)} |")
+        rows.append(f"| {law} | {name} | {' | '.join(cells)} |")
     return rows
 
 
 def moving() -> list[str]:
     rows = []
-    for law in LAWS:
+    for law in OFFLINE_LAWS:
         (s,) = run(
             [paper_spec(law)],
             [((0.0, 2.0, 1.0), -math.pi / 2)],
@@ -317,7 +322,7 @@ def moving() -> list[str]:
 
 def still_master() -> list[str]:
     rows = []
-    for law in LAWS:
+    for law in OFFLINE_LAWS:
         (s,) = run([brisk_spec(law)], [BRISK_START], still(), STILL_S, seed=1, **NOISE)
         p50, p95, th95 = percentiles(s.trace, STILL_FROM_S)
         hovering = sum(1 for t, h in zip(s.trace.t, s.trace.hover, strict=True) if t >= 6 and h)
@@ -333,7 +338,7 @@ def brisk() -> list[str]:
     rows = []
     for speed in (1.0, 0.5):
         f50, f95, fth = brisk_floor(speed)
-        for law in LAWS:
+        for law in OFFLINE_LAWS:
             (s,) = run(
                 [brisk_spec(law)], [BRISK_START], brisk_path(speed), BRISK_S, seed=1, **NOISE
             )
@@ -347,12 +352,15 @@ def brisk() -> list[str]:
 
 def brisk_chain(n: int = 5, speed: float = 0.5) -> list[str]:
     starts = [((0.0, 1.5 * (k + 1), 1.0), -math.pi / 2) for k in range(n)]
-    slaves = run([brisk_spec("default")] * n, starts, brisk_path(speed), 40.0, seed=3, **NOISE)
-    return [
-        f"| {k + 1} | {percentiles(s.trace, BRISK_FROM_S)[0]:.3f} m "
-        f"| {percentiles(s.trace, BRISK_FROM_S)[1]:.3f} m |"
-        for k, s in enumerate(slaves)
-    ]
+    rows = []
+    for law in OURS:
+        slaves = run([brisk_spec(law)] * n, starts, brisk_path(speed), 40.0, seed=3, **NOISE)
+        rows += [
+            f"| {law} | {k + 1} | {percentiles(s.trace, BRISK_FROM_S)[0]:.3f} m "
+            f"| {percentiles(s.trace, BRISK_FROM_S)[1]:.3f} m |"
+            for k, s in enumerate(slaves)
+        ]
+    return rows
 
 
 def chain(n: int = 5) -> list[str]:
@@ -419,12 +427,12 @@ def offline_section(seeds: int) -> str:
             "|---|---|---|---|---|---|---|---|",
             *brisk(),
             "",
-            "The default law against a plant that is not its model: the paper's trials "
+            "Our laws against a plant that is not their model: the paper's trials "
             "(settled, overshoot), the still master (\\|T\\| p95, \\|θ\\| p95) and the "
             "brisk master at S = 1 and S = 0.5 (\\|T\\| p50 / p95), measured as above:",
             "",
-            "| plant | approach | away | still | brisk S = 1 | brisk S = 0.5 |",
-            "|---|---|---|---|---|---|",
+            "| law | plant | approach | away | still | brisk S = 1 | brisk S = 0.5 |",
+            "|---|---|---|---|---|---|---|",
             *model_error(),
             "",
             "Following a master at 0.5 m/s (\\|T\\| from 5 s after it set off):",
@@ -441,12 +449,12 @@ def offline_section(seeds: int) -> str:
             *chain(),
             "",
             "A chain of five behind the brisk master at S = 0.5 (each 1.5 m to the left of "
-            "the one before), default law, \\|T\\| of each slave to its own master from "
+            "the one before), our laws, \\|T\\| of each slave to its own master from "
             f"{BRISK_FROM_S:g} s on (a turn of the pointer swings the far slaves round a radius "
             "of up to 7.5 m):",
             "",
-            "| slave | p50 | p95 |",
-            "|---|---|---|",
+            "| law | slave | p50 | p95 |",
+            "|---|---|---|---|",
             *brisk_chain(),
         ]
     )
