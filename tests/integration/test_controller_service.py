@@ -193,12 +193,29 @@ def test_not_flying_holds_without_commands(
         wait_for(lambda: any(c.mode == "move" for c in world.commands("d1")), what="a move")
 
 
-def test_converged_hovers_and_reengages_only_past_the_band(
+def test_default_law_keeps_controlling_inside_the_band(
+    world: FakeWorld, zenoh_router: str, tmp_path: Path
+) -> None:
+    """The default law never hovers of its own accord: within Δ it keeps moving (small
+    commands), since the drone's own hover drift would walk it out of the band."""
+    world.bodies["d1"].position = (0.0, 2.03, 1.0)
+    with controller(zenoh_router, tmp_path):
+        world.assign("d1", SPEC)
+        st = wait_status(world, "d1", lambda s: s.converged, "in the band")
+        assert st.state == "tracking" and st.distance_m == pytest.approx(0.03, abs=1e-6)
+        since = time.monotonic_ns()
+        wait_for(lambda: len(world.commands("d1", since)) >= 10, what="10 commands")
+        got = world.commands("d1", since)
+        assert all(c.mode == "move" for c in got)
+        assert all(max(abs(x) for x in c.u) < 0.5 for c in got), [c.u for c in got]
+
+
+def test_paper_law_hovers_once_converged_and_reengages_only_past_the_band(
     world: FakeWorld, zenoh_router: str, tmp_path: Path
 ) -> None:
     world.bodies["d1"].position = (0.0, 2.03, 1.0)
     with controller(zenoh_router, tmp_path):
-        world.assign("d1", SPEC)
+        world.assign("d1", SPEC.model_copy(update={"law": "paper"}))
         st = wait_status(world, "d1", lambda s: s.converged, "converged")
         assert st.state == "tracking" and st.distance_m == pytest.approx(0.03, abs=1e-6)
         since = time.monotonic_ns()
