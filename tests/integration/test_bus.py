@@ -152,8 +152,11 @@ BURST = 60
 BIG = b'"' + b"x" * 60_000 + b'"'
 
 
-def _burst_at_a_held_subscriber(bus: Bus, zenoh_router: str, send: str) -> list[bytes]:
-    """Send BURST 60 kB messages to a subscriber whose callback is held for 0.5 s at first.
+def _burst_at_a_held_subscriber(
+    bus: Bus, zenoh_router: str, send: str, burst: int = BURST
+) -> list[bytes]:
+    """Send ``burst`` 60 kB messages to a subscriber whose callback is held at first (until the
+    burst is out for a stream publisher, for 0.5 s for the waiting sends).
 
     While it is held its session reads nothing, the router's queue towards it
     fills, and Zenoh's congestion policy decides: drop, or wait for room. Then a
@@ -178,14 +181,23 @@ def _burst_at_a_held_subscriber(bus: Bus, zenoh_router: str, send: str) -> list[
         wait_for(probed, what="the subscription")
         release.clear()
         got.clear()
-        threading.Timer(0.5, release.set).start()
-        if send == "put":
-            for _ in range(BURST):
-                other.put(key, BIG)
-        else:
-            publisher = other.raw_publisher(key, block=send == "blocking publisher")
-            for _ in range(BURST):
+        if send == "stream publisher":
+            # It never waits, so the subscriber is held until the whole burst is out
+            # (on a timer, a slow sender on a loaded host could outlast the hold).
+            publisher = other.raw_publisher(key, block=False)
+            for _ in range(burst):
                 publisher.put(BIG)
+            release.set()
+        else:
+            # These wait for room, so the subscriber must be released while they send.
+            threading.Timer(0.5, release.set).start()
+            if send == "put":
+                for _ in range(burst):
+                    other.put(key, BIG)
+            else:
+                publisher = other.raw_publisher(key, block=True)
+                for _ in range(burst):
+                    publisher.put(BIG)
         other.put(key, b"end")
         wait_for(lambda: got and got[-1] == b"end", timeout=20, what="the end of the burst")
     return [g for g in got[:-1] if g != b"probe"]  # a late probe of the wait above
@@ -201,9 +213,11 @@ def test_one_shot_messages_wait_for_room_rather_than_drop(
 
 def test_a_stream_publisher_drops_when_the_queues_are_full(bus: Bus, zenoh_router: str) -> None:
     """A stream's next sample supersedes a lost one, so its publisher never waits."""
-    arrived = _burst_at_a_held_subscriber(bus, zenoh_router, "stream publisher")
+    # Four times the burst (14 MB): more than the socket buffers and the router's
+    # queue hold however they are sized (3.6 MB sometimes all fit).
+    arrived = _burst_at_a_held_subscriber(bus, zenoh_router, "stream publisher", 4 * BURST)
     assert arrived == [BIG] * len(arrived)
-    assert len(arrived) < BURST
+    assert len(arrived) < 4 * BURST
 
 
 def test_raw_publishers_put_bytes_as_they_are(bus: Bus, zenoh_router: str) -> None:
