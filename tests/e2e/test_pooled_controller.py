@@ -39,10 +39,11 @@ class Events:
         with self.lock:
             self.seen.append(event)
 
-    def moving(self, body: str, since_ns: int) -> bool:
-        """Whether ``body``'s latest PCMD since ``since_ns`` is a move."""
+    def moving(self, body: str) -> bool:
+        """Whether ``body``'s latest PCMD is a move (the simulator reports changes only: a
+        slave of the default law, which never hovers of its own accord, stays on moves)."""
         with self.lock:
-            mine = [e for e in self.seen if e.body == body and e.stamp_ns > since_ns]
+            mine = [e for e in self.seen if e.body == body and e.kind.startswith("pcmd")]
         return bool(mine) and mine[-1].kind == "pcmd_move"
 
     def first(self, body: str, kind: str, since_ns: int) -> SimEvent | None:
@@ -77,8 +78,7 @@ def test_a_killed_pooled_controller_takes_only_its_drones_down_and_comes_back(
         assert swarm.wait_linked(timeout_s=60), (tmp_path / "up.log").read_text()[-3000:]
         assert swarm.wait_flying(timeout_s=40, retry_s=3.0)
 
-        def fly(distance: float) -> int:
-            since = time.time_ns()
+        def fly(distance: float) -> None:
             swarm.assign(
                 {
                     d: FormationSpec(
@@ -88,18 +88,24 @@ def test_a_killed_pooled_controller_takes_only_its_drones_down_and_comes_back(
                     for d, side in SIDES.items()
                 }
             )  # fmt: skip
-            return since
 
-        since = fly(2.0)
+        def far(drone: str) -> bool:
+            """Whether its status is of the 4 m formation, still about 2 m from its goal."""
+            status = (swarm[drone].status().get("formation_status") or {}).get("message") or {}
+            return float(status.get("distance_m", 0.0)) > 1.0
+
+        fly(2.0)
         assert swarm.wait_converged(timeout_s=60, drones=["d1", "d2"])
         # A new formation: both move, and the process dies while they do.
         before = ps(env)["services"]["controller-g1"]
-        since = fly(4.0)
+        fly(4.0)
         wait_for(
-            lambda: events.moving("d1", since) and events.moving("d2", since),
+            lambda: (
+                all(far(d) for d in ("d1", "d2")) and events.moving("d1") and events.moving("d2")
+            ),
             20,
             interval=0.005,
-            what="d1 and d2 both moving",
+            what="d1 and d2 both moving to the new formation",
         )
         killed_ns = time.time_ns()
         os.kill(before["pid"], signal.SIGKILL)
