@@ -77,6 +77,22 @@ _MODEL_STEP_S = 0.04
 """s, the step of the model's replay (its lags are discretised exactly)."""
 
 
+def check_gains(params: object) -> None:
+    """Every field of a law's parameter dataclass but the models is a finite number >= 0.
+
+    Raises:
+        GeometryError: naming the first field that is not.
+    """
+    for f in fields(params):  # type: ignore[arg-type]  # a dataclass instance
+        value = getattr(params, f.name)
+        if isinstance(value, Airframe | Tolerance):
+            continue
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise GeometryError(f"{f.name} must be a number, got {value!r}")
+        if not math.isfinite(value) or value < 0:
+            raise GeometryError(f"{f.name} must be finite and not negative, got {value!r}")
+
+
 @dataclass(frozen=True)
 class DefaultParams:
     """Gains and limits of :class:`DefaultLaw` (tuned on the simulator's model).
@@ -123,14 +139,7 @@ class DefaultParams:
     yaw_rate_max_rps: float = math.radians(90.0)
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, Airframe | Tolerance):
-                continue
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise GeometryError(f"{f.name} must be a number, got {value!r}")
-            if not math.isfinite(value) or value < 0:
-                raise GeometryError(f"{f.name} must be finite and not negative, got {value!r}")
+        check_gains(self)
 
 
 @dataclass

@@ -53,7 +53,7 @@ numpy in, numbers out; the caller passes ``dt``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -61,7 +61,15 @@ import numpy.typing as npt
 from shared.airframe import Airframe
 from shared.errors import GeometryError
 from shared.geometry import FloatArray, FormationError
-from shared.laws.default import Ahead, DefaultLaw, DefaultParams, _clip, _finite3, _frozen_u
+from shared.laws.default import (
+    Ahead,
+    DefaultLaw,
+    DefaultParams,
+    _clip,
+    _finite3,
+    _frozen_u,
+    check_gains,
+)
 from shared.laws.paper import Tolerance
 
 
@@ -104,14 +112,7 @@ class PredictiveParams:
     yaw_rate_max_rps: float = math.radians(90.0)
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if isinstance(value, Airframe | Tolerance):
-                continue
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise GeometryError(f"{f.name} must be a number, got {value!r}")
-            if not math.isfinite(value) or value < 0:
-                raise GeometryError(f"{f.name} must be finite and not negative, got {value!r}")
+        check_gains(self)
         if self.step_s <= 0 or not isinstance(self.horizon_steps, int) or self.horizon_steps < 2:
             raise GeometryError(
                 f"step_s must be positive and horizon_steps an integer >= 2, got "
