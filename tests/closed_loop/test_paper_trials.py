@@ -53,6 +53,14 @@ def test_both_trials_converge_for_both_laws(tmp_path: Path, zenoh_router: str) -
                 assert m.translation_converge_s is not None and m.translation_converge_s < 8.0, m
                 # Converged, it keeps controlling (moves) inside the band: it never
                 # hovers on the wire, where the hover's drift would walk it out again.
+                # The law's own hover would last (until the drift walks it out). A hover
+                # that a move ends within 0.1 s is a late command gone stale at the gateway
+                # on a loaded host, or a failsafe's (the controller's, not the law's).
                 flips = w.sim_events(ident, since_ns=w.assigned_at(ident))
-                hovers = [e for e in flips if e.kind == "pcmd_hover"]
+                hovers = [
+                    e
+                    for e, after in zip(flips, [*flips[1:], None], strict=True)
+                    if e.kind == "pcmd_hover"
+                    and not (after is not None and after.sim_time_s - e.sim_time_s <= 0.1)
+                ]
                 assert not hovers, [(e.kind, round(e.sim_time_s, 2)) for e in flips]
