@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
 import sys
 from pathlib import Path
@@ -73,4 +74,11 @@ def run(args: argparse.Namespace) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: None)
     server.run()
-    return 0 if server.started else 1
+    code = 0 if server.started else 1
+    # The lifespan has stopped the Zenoh session and closed the store. Leave without the
+    # interpreter's teardown, during which a native Zenoh thread was seen to abort the
+    # process (SIGABRT, "api stopped (was killed by SIGABRT)" after a clean Ctrl-C).
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
