@@ -52,6 +52,7 @@ import numpy.typing as npt
 
 from shared.airframe import Airframe
 from shared.errors import WingmanError
+from shared.laws.predictive import expm
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -60,21 +61,6 @@ TOLERANCE = 1e-5
 
 #: s, the discretisation step (the lags' 0.05-0.7 s are resolved exactly by the ZOH).
 STEP_S = 0.04
-
-
-def _expm(a: FloatArray) -> FloatArray:
-    """Matrix exponential by scaling and squaring with a Taylor series (small matrices)."""
-    norm = float(np.max(np.sum(np.abs(a), axis=1)))
-    k = max(0, math.ceil(math.log2(norm)) + 4) if norm > 0 else 0
-    m = a / 2.0**k
-    out = np.eye(a.shape[0])
-    term = np.eye(a.shape[0])
-    for i in range(1, 20):
-        term = term @ m / i
-        out = out + term
-    for _ in range(k):
-        out = out @ out
-    return out
 
 
 class FloorError(WingmanError):
@@ -90,7 +76,7 @@ def _discrete(a: FloatArray, b: FloatArray, h: float) -> tuple[FloatArray, Float
     aug = np.zeros((n + 1, n + 1))
     aug[:n, :n] = a
     aug[:n, n] = b
-    e = _expm(aug * h)
+    e = expm(aug * h)
     return e[:n, :n], e[:n, n]
 
 

@@ -120,7 +120,7 @@ class PredictiveParams:
             )
 
 
-def _expm(a: FloatArray) -> FloatArray:
+def expm(a: FloatArray) -> FloatArray:
     """Matrix exponential by scaling and squaring with a Taylor series (small matrices)."""
     norm = float(np.max(np.sum(np.abs(a), axis=1)))
     k = max(0, math.ceil(math.log2(norm)) + 4) if norm > 0 else 0
@@ -160,7 +160,7 @@ class _Horizon:
         aug = np.zeros((k + 1, k + 1))
         aug[:k, :k] = a
         aug[:k, k] = b
-        e = _expm(aug * h)
+        e = expm(aug * h)
         ad, bd = e[:k, :k], e[:k, k]
         free = np.empty((n, k, k))
         x = np.eye(k)
