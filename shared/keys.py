@@ -7,6 +7,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 DEFAULT_PREFIX = "wingman"
+#: The first level of every key under the prefix (``{prefix}/{family}/...``).
+FAMILIES = ("mocap", "bodies", "drones", "formations", "sim", "alive")
 
 
 @dataclass(frozen=True)
@@ -93,6 +95,18 @@ class Keys:
     def all(self) -> str:
         """Every Wingman key under this prefix."""
         return f"{self.prefix}/**"
+
+    def all_but_body_poses(self) -> tuple[str, ...]:
+        """Key expressions that together match every key under this prefix but the
+        bodies' own pose keys, each key by one of them only (so a subscriber to all of
+        them hears each sample once): the keys one or two levels under the prefix
+        (``mocap/frame``, ``lab/notes``), and the deeper keys of every family here but
+        ``bodies``. Not matched: ``bodies/{id}/pose`` (the poses are in each
+        ``MocapFrame``), and keys three or more levels deep in a family not named
+        here. The recorder hears these (``services/record/main.py``)."""
+        p = self.prefix
+        deep = [f"{p}/{family}/*/*/**" for family in FAMILIES if family != "bodies"]
+        return (f"{p}/*", f"{p}/*/*", *deep, f"{p}/bodies/*/*/*/**")
 
     def relative(self, key: str) -> str | None:
         """``key`` without this prefix (``bodies/d1/pose``), or None if it is not under it."""

@@ -3,8 +3,13 @@
 The file is ``-o FILE``, else ``DIR/<date>T<time>.mcap`` (``--runs-dir``, default
 ``./runs``); its absolute path is logged.
 
-One Zenoh subscriber on the key expression. Its callback only stamps the
-receive time and enqueues the payload; a writer thread does everything else
+With ``--keys``, one Zenoh subscriber on that key expression. By default every
+key under the prefix (``Keys.all_but_body_poses``): the bodies' own pose keys
+are heard only while no ``MocapFrame`` comes, since the recorder writes each
+frame's bodies on their pose keys itself (``shared/recording/frame_poses.py``;
+at 50 drones, 6,120 samples a second that neither the mocap, the router nor the
+recorder then handles). A subscriber's callback only stamps the receive time
+and enqueues the payload; a writer thread does everything else
 (parsing, compression, disk), so Zenoh's thread never waits on the disk
 (``services/record/inbox.py``). If the inbox is full (the disk has stalled) the
 newest payload is dropped and counted rather than blocking Zenoh.
@@ -23,6 +28,7 @@ import signal
 import socket
 import threading
 import time
+from collections.abc import Callable
 from datetime import datetime
 from pathlib import Path
 
@@ -123,6 +129,39 @@ def configure(parser: argparse.ArgumentParser) -> None:
     add_zenoh_arguments(parser)
 
 
+class Hearing:
+    """The recorder's subscriptions: ``expressions`` if given, else every key under the
+    prefix, with the bodies' own pose keys only while their poses are not in frames."""
+
+    def __init__(
+        self, bus: Bus, put: Callable[[str, bytes], None], expressions: list[str] | None
+    ) -> None:
+        self.bus = bus
+        self.put = put
+        self.fixed = expressions is not None
+        chosen = expressions if expressions is not None else bus.keys.all_but_body_poses()
+        self.subscribers = [bus.subscribe_raw(e, put) for e in chosen]
+        self.poses: zenoh.Subscriber[None] | None = None
+
+    def follow(self, poses_in_frames: bool) -> None:
+        """Hear the pose keys, or stop hearing them, as the frames come or stop."""
+        if self.fixed:
+            return
+        if not poses_in_frames and self.poses is None:
+            self.poses = self.bus.subscribe_raw(self.bus.keys.body_pose("*"), self.put)
+            log.info("no MocapFrame: hearing each body's own pose key")
+        elif poses_in_frames and self.poses is not None:
+            self.bus.undeclare(self.poses)
+            self.poses = None
+            log.info("MocapFrames come: recording the bodies' poses from them")
+
+    def undeclare(self) -> None:
+        """Stop hearing anything."""
+        for subscriber in [*self.subscribers, *([self.poses] if self.poses else [])]:
+            self.bus.undeclare(subscriber)
+        self.subscribers, self.poses = [], None
+
+
 def token_name(text: str) -> str:
     """``text`` as one chunk of a key: anything but [A-Za-z0-9_.-] becomes '-'."""
     return re.sub(r"[^A-Za-z0-9_.-]", "-", text) or "recorder"
@@ -185,16 +224,17 @@ def run(args: argparse.Namespace) -> int:
     writer.start()
     try:
         with Bus(options) as bus:
-            subscriber = bus.subscribe_raw(expression, inbox.put)
+            hearing = Hearing(bus, inbox.put, [args.keys] if args.keys else None)
             bus.alive("record", name)
             log.info("recording %s to %s as record/%s", expression, output, name)
             since, written = time.monotonic(), 0
             while not stop.is_set() and not writer.failed.is_set():
+                hearing.follow(recorder.poses_in_frames(time.time_ns()))
                 stop.wait(min(0.5, args.stats_interval))
                 if time.monotonic() - since >= args.stats_interval:
                     written = _log_counts(recorder, inbox.dropped, since, written)
                     since = time.monotonic()
-            subscriber.undeclare()
+            hearing.undeclare()
     finally:
         # The session is closed: nothing more is enqueued. Write the rest, then close.
         inbox.close()

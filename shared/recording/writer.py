@@ -38,6 +38,14 @@ Foxglove messages of :mod:`shared.recording.foxglove` (``/<prefix>/tf``,
 ``/<prefix>/scene``), written right after the pose into the same part, with the
 pose's ``log_time`` and ``publish_time``. Their schemas and channels are
 registered lazily per part like every other.
+
+Poses from frames: each ``MocapFrame`` on the recorder's prefix also writes
+every body in it on that body's own pose key (``{prefix}/bodies/{id}/pose``),
+with the frame's ``log_time`` (:mod:`shared.recording.frame_poses`), so the
+recorder need not hear those keys while frames come (``wingman record`` does
+not). A pose heard on its own key within ``FRAMED_NS`` of a frame is in the
+recording already, from its frame, and is not written again (counted in
+``RecorderStats.in_frames``).
 """
 
 from __future__ import annotations
@@ -63,8 +71,9 @@ from mcap.writer import LIBRARY_IDENTIFIER, CompressionType
 from pydantic import BaseModel, ValidationError
 
 from shared.keys import Keys
-from shared.models import BodyPose
+from shared.models import BodyPose, MocapFrame
 from shared.recording.foxglove import DerivedMessage, derived_messages
+from shared.recording.frame_poses import frame_poses
 from shared.recording.mcap_file import MESSAGE_RECORD_OVERHEAD, McapFile
 from shared.recording.schemas import (
     MESSAGE_ENCODING,
@@ -91,6 +100,11 @@ CHECK_RATE_HZ = 1.0
 #: channel, sequence, two times) and in its message index entry.
 MESSAGE_OVERHEAD = MESSAGE_RECORD_OVERHEAD + 16
 _MAX_U64 = 2**64
+#: A pose heard on its own key this soon after a frame (log time) is in the recording
+#: already, from the frame, ns; later ones (the frames stopped) are written as heard.
+FRAMED_NS = 500_000_000
+#: A body id that may name a key (``BodyId``'s pattern).
+_BODY_ID = re.compile(r"[A-Za-z0-9_.-]{1,64}")
 
 
 def wingman_version() -> str:
@@ -151,6 +165,8 @@ class RecorderStats:
     derived: Counter[str] = field(default_factory=Counter)
     #: Chunks closed early by the flush timer.
     timed_flushes: int = 0
+    #: Poses heard on their own key while frames came: written from the frames instead.
+    in_frames: int = 0
 
     def total_written(self) -> int:
         """Messages written across every key and part (derived channels not counted)."""
@@ -173,6 +189,8 @@ class _Route:
     stamp_name: str | None
     #: A BodyPose: its tracked flag is sampled on, a valid one derives Foxglove messages.
     pose: bool
+    #: A MocapFrame on this prefix: each body in it is written on its own pose key.
+    frame: bool
     #: Validate a payload at most once in this long, by stamps, ns (0: every one).
     period_ns: int
     #: The key's channel in the current part; 0 until it is registered there.
@@ -269,6 +287,8 @@ class FlightRecorder:
         self._last_flush = clock()
         self._part: _Part | None = None
         self._closed = False
+        #: Log time until which poses heard on their own keys are in the frames, ns.
+        self._framed_until_ns = -1
         self._sample_period_ns = 0 if sample_rate_hz is None else round(1e9 / sample_rate_hz)
         self._check_period_ns = (
             0 if sample_rate_hz is None else max(self._sample_period_ns, round(1e9 / CHECK_RATE_HZ))
@@ -276,6 +296,12 @@ class FlightRecorder:
         self._open_part(0)
         if fsync:
             self._syncer = _BackgroundSync()
+
+    def poses_in_frames(self, log_time_ns: int) -> bool:
+        """Whether a pose heard on its own key at ``log_time_ns`` would be in the recording
+        already, from the frames (a frame with bodies came within ``FRAMED_NS``)."""
+        with self._lock:
+            return log_time_ns < self._framed_until_ns
 
     @property
     def splitting(self) -> bool:
@@ -328,13 +354,21 @@ class FlightRecorder:
             self.flush_if_due()
 
     def _write(
-        self, key: str, payload: bytes, log_time_ns: int, publish_time_ns: int | None
+        self,
+        key: str,
+        payload: bytes,
+        log_time_ns: int,
+        publish_time_ns: int | None,
+        from_frame: bool = False,
     ) -> bool:
         if type(log_time_ns) is not int or not 0 <= log_time_ns < _MAX_U64:
             raise ValueError(f"log_time_ns must be an integer ns in [0, 2^64), got {log_time_ns}")
         if self._closed:
             raise RuntimeError("the recorder is closed")
         route = self._routes.get(key) or self._route(key)
+        if route.pose and not from_frame and log_time_ns < self._framed_until_ns:
+            self.stats.in_frames += 1
+            return True
         # The stamp straight from the JSON: digits, so an int >= 0 (None if out of range).
         stamp: int | None = None
         sampled = True
@@ -385,6 +419,12 @@ class FlightRecorder:
             part.mcap.add_message(channel, log_time_ns, publish_time_ns, extra.data)
             part.messages += 1
             self.stats.derived[extra.topic] += 1
+        if route.frame:
+            body_pose = self.keys.body_pose
+            for body, pose in frame_poses(payload):
+                if _BODY_ID.fullmatch(body):
+                    self._framed_until_ns = log_time_ns + FRAMED_NS
+                    self._write(body_pose(body), pose, log_time_ns, None, True)
         return True
 
     def _route(self, key: str) -> _Route:
@@ -397,6 +437,7 @@ class FlightRecorder:
             stamp=_stamp_pattern(name) if name is not None else None,
             stamp_name=name,
             pose=pose,
+            frame=model is MocapFrame,
             period_ns=self._sample_period_ns if pose else self._check_period_ns,
         )
         self._routes[key] = route

@@ -38,15 +38,14 @@ def _pose(body: str, i: int) -> BodyPose:
 
 
 def samples_for(keys: Keys, i: int) -> list[tuple[str, BaseModel]]:
-    """One message of each model (two poses), numbered ``i``."""
+    """One message of each model, numbered ``i``: a frame of two bodies first, then each
+    body's own pose, as mocap ingestion sends them."""
     stamp = 1_700_000_000_000_000_000 + i
+    poses = [_pose("d1", i), _pose("pointer", i)]
     return [
-        (keys.body_pose("d1"), _pose("d1", i)),
-        (keys.body_pose("pointer"), _pose("pointer", i)),
-        (
-            keys.mocap_frame(),
-            MocapFrame(frame_seq=i, stamp_ns=stamp, source="test", bodies=[_pose("d1", i)]),
-        ),
+        (keys.mocap_frame(), MocapFrame(frame_seq=i, stamp_ns=stamp, source="test", bodies=poses)),
+        (keys.body_pose("d1"), poses[0]),
+        (keys.body_pose("pointer"), poses[1]),
         (
             keys.command("d1"),
             FlightCommand(

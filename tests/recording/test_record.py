@@ -17,6 +17,7 @@ from shared.models import BodyPose, FlightCommand
 from shared.recording import Recording, read_messages
 from shared.recording.reader import recording_parts
 from shared.recording.schemas import model_for_schema_name
+from tests.recording.test_frame_poses import ingested
 from tests.support.procs import ROOT, env_for_child, running, wait_for, wingman_command
 
 pytestmark = pytest.mark.integration
@@ -228,3 +229,48 @@ def test_help_lists_record_and_replay() -> None:
         wingman_command("--help"), env=env_for_child(), capture_output=True, text=True, check=True
     ).stdout
     assert "record" in out and "replay" in out
+
+
+def test_body_pose_keys_are_heard_only_while_no_frame_comes(
+    bus: Bus, zenoh_router: str, tmp_path: Path
+) -> None:
+    """With frames coming the recorder writes their bodies on the pose keys and stops
+    hearing those keys, so that mocap's own pose puts match no subscriber and go
+    nowhere; each pose is in the recording once. Frames stop: it hears the keys again."""
+    out = tmp_path / "poses.mcap"
+    log = tmp_path / "record.log"
+    frame_pub = bus.raw_publisher(bus.keys.mocap_frame())
+    pose_pubs = {b: bus.raw_publisher(bus.keys.body_pose(b)) for b in ("d1", "pointer")}
+    sent: list[bytes] = []
+    with running(recorder(out, zenoh_router), log=log) as proc:
+        wait_ready(bus, proc, log)
+        wait_for(lambda: pose_pubs["d1"].matching(), what="the recorder hearing the pose keys")
+        seq = 0
+
+        def publish_frame() -> bool:
+            nonlocal seq
+            seq += 1
+            frame, poses = ingested(["d1", "pointer"], seq=seq, stamp=time.time_ns())
+            frame_pub.put(frame)  # as mocap ingestion does: the frame, then each pose
+            for body, pose in zip(("d1", "pointer"), poses, strict=True):
+                pose_pubs[body].put(pose)
+            sent.extend(poses)
+            return not pose_pubs["d1"].matching()
+
+        wait_for(publish_frame, interval=0.01, what="the pose keys unheard while frames come")
+        for _ in range(20):
+            publish_frame()
+        wait_for(lambda: pose_pubs["d1"].matching(), what="the pose keys heard once frames stop")
+        _, after = ingested(["d1"], seq=seq + 1, stamp=time.time_ns())
+        pose_pubs["d1"].put(after[0])
+        sent.append(after[0])
+        wait_for(
+            lambda: sum(m.key.endswith("/pose") for m in recorded_so_far(out)) == len(sent),
+            what="every pose on disk",
+        )
+        stop(proc, log)
+    poses = [m.data for m in read_messages(out) if m.key.endswith("/pose")]
+    assert sorted(poses) == sorted(sent)  # each once: from its frame, or (the last) its key
+    text = log.read_text()
+    assert "MocapFrames come: recording the bodies' poses from them" in text
+    assert "no MocapFrame: hearing each body's own pose key" in text

@@ -37,7 +37,7 @@ def command(seq: int) -> bytes:
 def recording(tmp_path: Path, samples) -> Path:
     """Commands at OFFSETS_MS, and between each two a pose (on another key)."""
     path = tmp_path / "timed.mcap"
-    _, pose = samples(0)[0]
+    _, pose = samples(0)[1]
     with FlightRecorder(path) as rec:
         for seq, offset in enumerate(OFFSETS_MS):
             rec.write(Keys().command("d1"), command(seq), T0 + offset * 1_000_000)

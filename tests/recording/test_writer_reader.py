@@ -78,7 +78,7 @@ def test_a_recording_reads_back_with_mcaps_reader(tmp_path: Path, samples) -> No
 
 def test_our_reader_decodes_models_and_raw_json(tmp_path: Path, samples) -> None:
     path = tmp_path / "run.mcap"
-    key, pose = samples(1)[0]
+    key, pose = samples(1)[1]
     with FlightRecorder(path) as rec:
         rec.write(key, pose.model_dump_json().encode(), T0)
         rec.write("wingman/lab/notes", b'{"rate_hz": 120.0, "stamp_ns": 42}', T0 + 1)
