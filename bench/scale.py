@@ -81,6 +81,9 @@ class Observed:
     """What the Zenoh client saw during the window."""
 
     commands: Counter[str] = field(default_factory=Counter)
+    #: per drone, (first, last) (monotonic s, FlightCommand.seq) heard in the window: what
+    #: the controller sent, whatever was lost on the way
+    sent: dict[str, list[tuple[float, int]]] = field(default_factory=dict)
     #: per drone, (first, last) (monotonic s, Telemetry.commands) seen in the window
     taken: dict[str, list[tuple[float, int]]] = field(default_factory=dict)
     states: dict[str, Counter[str]] = field(default_factory=lambda: defaultdict(Counter))
@@ -97,6 +100,12 @@ class Observed:
         if self.counting and cmd.source == "controller":
             with self.lock:
                 self.commands[cmd.drone] += 1
+                seen = self.sent.setdefault(cmd.drone, [])
+                sample = (time.monotonic(), cmd.seq)
+                if len(seen) < 2:
+                    seen.append(sample)
+                else:
+                    seen[1] = sample
 
     def on_telemetry(self, t: Telemetry) -> None:
         if self.counting and t.link == "ok":
@@ -208,6 +217,14 @@ def http(method: str, url: str, body: Any = None, timeout: float = 10.0) -> Any:
 def telemetry(drone: dict[str, Any]) -> dict[str, Any]:
     """The last Telemetry the API heard of a drone (GET /drones), or {}."""
     return dict((drone.get("telemetry") or {}).get("message") or {})
+
+
+def span_rate(seen: list[tuple[float, int]]) -> float:
+    """A counter's rate a second between its (time s, value) first and last seen; 0 if
+    it was seen once or not at all."""
+    if len(seen) == 2 and seen[1][0] > seen[0][0]:
+        return (seen[1][1] - seen[0][1]) / (seen[1][0] - seen[0][0])
+    return 0.0
 
 
 def cpu_ticks(pid: int) -> int | None:
@@ -369,18 +386,14 @@ def run_one(drones: int, mocap_rate_hz: float, measure_s: float, log_dir: Path |
                 # What each drone's gateway took (Telemetry.commands), not what this
                 # process's own subscriber heard: under load the router drops samples
                 # towards a slow subscriber, and a count here undercounts.
-                rates = []
-                for i in range(drones):
-                    seen = observed.taken.get(f"d{i + 1}", [])
-                    if len(seen) == 2 and seen[1][0] > seen[0][0]:
-                        rates.append((seen[1][1] - seen[0][1]) / (seen[1][0] - seen[0][0]))
-                    else:
-                        rates.append(0.0)
+                rates = [span_rate(observed.taken.get(f"d{i + 1}", [])) for i in range(drones)]
                 row.cmd_min, row.cmd_median = min(rates), statistics.median(rates)
                 heard = [observed.commands[f"d{i + 1}"] / elapsed for i in range(drones)]
+                sent = [span_rate(observed.sent.get(f"d{i + 1}", [])) for i in range(drones)]
                 print(
                     f"N={drones}: commands/s taken by the gateways min/median "
-                    f"{row.cmd_min:.1f}/{row.cmd_median:.1f}; heard by this client "
+                    f"{row.cmd_min:.1f}/{row.cmd_median:.1f}; sent by the controllers (seq) "
+                    f"{min(sent):.1f}/{statistics.median(sent):.1f}; heard by this client "
                     f"{min(heard):.1f}/{statistics.median(heard):.1f}",
                     file=sys.stderr,
                 )

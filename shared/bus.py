@@ -51,6 +51,16 @@ T = TypeVar("T")
 Mode = Literal["client", "peer", "router"]
 JSON = zenoh.Encoding.APPLICATION_JSON
 BLOCK = zenoh.CongestionControl.BLOCK
+#: Zenoh's transmit queues, per link and priority, unless a config file says otherwise.
+#: Its defaults (2 batches, and a sample dropped after 1 ms without room) drop about
+#: one command in ten at 25 drones on a busy 2-core host, where a router or a
+#: subscriber may not run for a millisecond: ``bench.scale`` counts the controllers'
+#: ``seq`` against what the gateways took.
+TX_QUEUE: dict[str, object] = {
+    "transport/link/tx/queue/size/data": 16,
+    "transport/link/tx/queue/size/data_high": 16,
+    "transport/link/tx/queue/congestion_control/drop/wait_before_drop": 20_000,
+}
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 
 ENV_CONNECT = "WINGMAN_ZENOH_CONNECT"
@@ -78,6 +88,9 @@ class ZenohOptions:
         conf.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
         conf.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
         conf.insert_json5("scouting/multicast/enabled", json.dumps(self.multicast_scouting))
+        if self.config_file is None:
+            for path, value in TX_QUEUE.items():
+                conf.insert_json5(path, json.dumps(value))
         return conf
 
 
@@ -186,6 +199,11 @@ class RawPublisher:
     def __init__(self, publisher: zenoh.Publisher) -> None:
         self._publisher = publisher
         self.put: Callable[[bytes], None] = publisher.put
+
+    def matching(self) -> bool:
+        """Whether some subscriber anywhere hears this key now (with none, Zenoh drops a
+        put at the publisher: it costs the network nothing)."""
+        return bool(self._publisher.matching_status.matching)  # type: ignore[attr-defined]  # the stub says bool; it is a MatchingStatus
 
     def undeclare(self) -> None:
         """Stop publishing on the key (closing the bus does it too)."""

@@ -4,6 +4,7 @@ secure profile lets only controllers and the API put on cmd keys.
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 from contextlib import AbstractContextManager
@@ -13,7 +14,7 @@ from subprocess import Popen
 import pytest
 import zenoh
 
-from shared.bus import Bus, ZenohOptions
+from shared.bus import TX_QUEUE, Bus, ZenohOptions
 from tests.support.procs import ROOT, free_port, port_open, running, wait_for, wingman_command
 
 pytestmark = pytest.mark.integration
@@ -23,6 +24,17 @@ DEPLOY = ROOT / "deploy" / "zenoh"
 @pytest.mark.parametrize("name", sorted(p.name for p in DEPLOY.glob("*.json5")))
 def test_every_shipped_config_loads(name: str) -> None:
     zenoh.Config.from_file(str(DEPLOY / name))
+
+
+@pytest.mark.parametrize("name", sorted(p.name for p in DEPLOY.glob("*.json5")))
+def test_every_shipped_config_has_the_transmit_queues_of_a_session_without_one(
+    name: str,
+) -> None:
+    """A config file replaces shared/bus.py's TX_QUEUE: each shipped one says the same."""
+    shipped = zenoh.Config.from_file(str(DEPLOY / name))
+    ours = ZenohOptions().to_config()
+    for path in TX_QUEUE:
+        assert shipped.get_json(path) == ours.get_json(path) == json.dumps(TX_QUEUE[path])
 
 
 def start_router(
