@@ -7,13 +7,17 @@ each drone starting under its goal), moved onto ports and loopback addresses of
 this run's own; ``wingman up --sim --fleet F`` with the default compose file
 and no other flag (the API and the recorder included); every drone taken off
 and the whole batch assigned through the API (PUT /api/v1/formations); then
-``--measure`` seconds observed from a Zenoh client of this process and the API.
+``--measure`` seconds observed from a Zenoh client of this process (statuses
+and mocap status only: hearing every command and telemetry too would add the
+bench's own load to the host it measures) and the API.
 
 Per N it reports:
 
 * commands per second per drone (min and median), against the control rate:
-  what each drone's gateway took during the window (``Telemetry.commands``);
-  the count this process's own subscriber heard is printed beside it;
+  what each drone's gateway took during the window (``Telemetry.commands`` in
+  GET /api/v1/drones, at the window's first and last poll); the rate each
+  controller says it sends (``FormationStatus.command_rate_hz``) is printed
+  beside it, so that commands lost on the way show;
 * ingestion's mocap frame rate and the frames it dropped during the window
   (``MocapStatus``);
 * failsafe states seen (``FormationStatus``), converged drones, and the time
@@ -58,7 +62,7 @@ from shared.bus import Bus, ZenohOptions  # noqa: E402
 from shared.fleet import Fleet  # noqa: E402
 from shared.fleet_layout import new_fleet  # noqa: E402
 from shared.host import free_port, loopback_block  # noqa: E402
-from shared.models import FlightCommand, FormationStatus, MocapStatus, Telemetry  # noqa: E402
+from shared.models import FormationStatus, MocapStatus  # noqa: E402
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 PROSE = """One `wingman up --sim --fleet F` per N with the default compose file (router, sim, \
@@ -80,14 +84,12 @@ FAILSAFE = {"failsafe_hover", "landing"}
 class Observed:
     """What the Zenoh client saw during the window."""
 
-    commands: Counter[str] = field(default_factory=Counter)
-    #: per drone, (first, last) (monotonic s, FlightCommand.seq) heard in the window: what
-    #: the controller sent, whatever was lost on the way
-    sent: dict[str, list[tuple[float, int]]] = field(default_factory=dict)
-    #: per drone, (first, last) (monotonic s, Telemetry.commands) seen in the window
-    taken: dict[str, list[tuple[float, int]]] = field(default_factory=dict)
+    #: per drone, the command rates its controller's statuses said in the window
+    sent: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
     states: dict[str, Counter[str]] = field(default_factory=lambda: defaultdict(Counter))
     converged: dict[str, bool] = field(default_factory=dict)
+    #: each drone's latest |T|, m
+    distance: dict[str, float] = field(default_factory=dict)
     #: each drone's latest (state, reason)
     last: dict[str, tuple[str, str]] = field(default_factory=dict)
     #: statuses in a failsafe state during the window, by "state: reason"
@@ -96,33 +98,16 @@ class Observed:
     lock: threading.Lock = field(default_factory=threading.Lock)
     counting: bool = False
 
-    def on_command(self, cmd: FlightCommand) -> None:
-        if self.counting and cmd.source == "controller":
-            with self.lock:
-                self.commands[cmd.drone] += 1
-                seen = self.sent.setdefault(cmd.drone, [])
-                sample = (time.monotonic(), cmd.seq)
-                if len(seen) < 2:
-                    seen.append(sample)
-                else:
-                    seen[1] = sample
-
-    def on_telemetry(self, t: Telemetry) -> None:
-        if self.counting and t.link == "ok":
-            with self.lock:
-                seen = self.taken.setdefault(t.drone, [])
-                sample = (time.monotonic(), t.commands)
-                if len(seen) < 2:
-                    seen.append(sample)
-                else:
-                    seen[1] = sample
-
     def on_status(self, status: FormationStatus) -> None:
         with self.lock:
             self.converged[status.drone] = status.converged
             self.last[status.drone] = (status.state, status.reason)
+            if status.distance_m is not None:
+                self.distance[status.drone] = status.distance_m
             if self.counting:
                 self.states[status.drone][status.state] += 1
+                if status.command_rate_hz is not None:
+                    self.sent[status.drone].append(status.command_rate_hz)
                 if status.state in FAILSAFE:
                     self.failsafes[f"{status.state}: {status.reason}"] += 1
 
@@ -219,11 +204,11 @@ def telemetry(drone: dict[str, Any]) -> dict[str, Any]:
     return dict((drone.get("telemetry") or {}).get("message") or {})
 
 
-def span_rate(seen: list[tuple[float, int]]) -> float:
-    """A counter's rate a second between its (time s, value) first and last seen; 0 if
+def span_rate(seen: list[tuple[int, int]]) -> float:
+    """A counter's rate a second between its (stamp ns, value) first and last seen; 0 if
     it was seen once or not at all."""
     if len(seen) == 2 and seen[1][0] > seen[0][0]:
-        return (seen[1][1] - seen[0][1]) / (seen[1][0] - seen[0][0])
+        return (seen[1][1] - seen[0][1]) * 1e9 / (seen[1][0] - seen[0][0])
     return 0.0
 
 
@@ -317,10 +302,8 @@ def run_one(drones: int, mocap_rate_hz: float, measure_s: float, log_dir: Path |
             row.processes = len(services)
             with Bus(ZenohOptions(connect=tuple(fleet.zenoh.connect), prefix="scale")) as bus:
                 keys = bus.keys
-                bus.subscribe(keys.command("*"), FlightCommand, observed.on_command)
                 bus.subscribe(keys.formation_status("*"), FormationStatus, observed.on_status)
                 bus.subscribe(keys.mocap_status(), MocapStatus, observed.on_mocap)
-                bus.subscribe(keys.telemetry("*"), Telemetry, observed.on_telemetry)
 
                 def landed() -> list[str]:
                     seen = http("GET", f"{api}/drones")
@@ -365,10 +348,19 @@ def run_one(drones: int, mocap_rate_hz: float, measure_s: float, log_dir: Path |
                 observed.counting = True
                 t0 = time.monotonic()
                 latencies: list[float] = []
+                taken: dict[str, list[tuple[int, int]]] = defaultdict(list)
                 while time.monotonic() - t0 < measure_s:
                     a = time.perf_counter()
                     with contextlib.suppress(Exception):
-                        http("GET", f"{api}/drones")
+                        for drone in http("GET", f"{api}/drones"):
+                            t = telemetry(drone)
+                            if t.get("link") == "ok" and "commands" in t:
+                                seen = taken[drone["id"]]  # (first, last) of the window
+                                sample = (int(t["stamp_ns"]), int(t["commands"]))
+                                if len(seen) < 2:
+                                    seen.append(sample)
+                                else:
+                                    seen[1] = sample
                         latencies.append((time.perf_counter() - a) * 1e3)
                     time.sleep(max(0.0, 0.5 - (time.perf_counter() - a)))
                 observed.counting = False
@@ -383,18 +375,18 @@ def run_one(drones: int, mocap_rate_hz: float, measure_s: float, log_dir: Path |
                     rss[role_of(name)] = max(rss[role_of(name)], rss_mb(pid))
                 row.cpu_by_role = dict(cpu)
                 row.rss_mb_max = dict(rss)
-                # What each drone's gateway took (Telemetry.commands), not what this
-                # process's own subscriber heard: under load the router drops samples
-                # towards a slow subscriber, and a count here undercounts.
-                rates = [span_rate(observed.taken.get(f"d{i + 1}", [])) for i in range(drones)]
+                # What each drone's gateway took (Telemetry.commands), beside what its
+                # controller says it sent: the difference was lost on the way.
+                rates = [span_rate(taken.get(f"d{i + 1}", [])) for i in range(drones)]
                 row.cmd_min, row.cmd_median = min(rates), statistics.median(rates)
-                heard = [observed.commands[f"d{i + 1}"] / elapsed for i in range(drones)]
-                sent = [span_rate(observed.sent.get(f"d{i + 1}", [])) for i in range(drones)]
+                sent = [
+                    statistics.median(observed.sent.get(f"d{i + 1}") or [0.0])
+                    for i in range(drones)
+                ]
                 print(
                     f"N={drones}: commands/s taken by the gateways min/median "
-                    f"{row.cmd_min:.1f}/{row.cmd_median:.1f}; sent by the controllers (seq) "
-                    f"{min(sent):.1f}/{statistics.median(sent):.1f}; heard by this client "
-                    f"{min(heard):.1f}/{statistics.median(heard):.1f}",
+                    f"{row.cmd_min:.1f}/{row.cmd_median:.1f}; sent, as the controllers say "
+                    f"(each one's median status) {min(sent):.1f}/{statistics.median(sent):.1f}",
                     file=sys.stderr,
                 )
                 row.failsafe_drones = sum(
@@ -410,8 +402,14 @@ def run_one(drones: int, mocap_rate_hz: float, measure_s: float, log_dir: Path |
                     worst = dict(observed.failsafes.most_common(8))
                     print(f"N={drones}: failsafe statuses in the window: {worst}", file=sys.stderr)
                 if unconverged:
+                    far = sorted(
+                        (round(d, 3), drone)
+                        for drone, d in observed.distance.items()
+                        if not observed.converged.get(drone)
+                    )
                     print(
-                        f"N={drones}: not converged at the end: {dict(unconverged)}",
+                        f"N={drones}: not converged at the end: {dict(unconverged)}; "
+                        f"their |T| (m): {far}",
                         file=sys.stderr,
                     )
                 if observed.mocap:
