@@ -72,8 +72,9 @@ AT_POSE_RAD = math.radians(0.2)
 #: How far the poses put must have gone for a pointer that has not moved to be news, m, rad.
 MOVED_M = 0.02
 MOVED_RAD = math.radians(2.0)
-#: A pointer that has not moved this long after the poses put have: not live, s.
-NOT_LIVE_AFTER_S = 1.5
+#: A pointer that has not moved this long after the poses put have: not live, s (a loaded
+#: host, the suite on 2 cores, once took longer than 1.5 s to show a live pointer move).
+NOT_LIVE_AFTER_S = 3.0
 PLAY_HELP = (
     "line:dir=x,length=1,speed=0.25 | circle:radius=0.5,speed=0.25[,face=tangent] | "
     "fig4[:toward=d1,distance=1.0,hold=2,move=1] | fig5[:...] | FILE.csv | FILE.tum"

@@ -105,6 +105,8 @@ _MAX_U64 = 2**64
 FRAMED_NS = 500_000_000
 #: A body id that may name a key (``BodyId``'s pattern).
 _BODY_ID = re.compile(r"[A-Za-z0-9_.-]{1,64}")
+#: The first ``frame_seq`` of a payload: a pose's, or a frame's own (before its bodies).
+_FRAME_SEQ = re.compile(rb'"frame_seq":(\d+)')
 
 
 def wingman_version() -> str:
@@ -289,6 +291,9 @@ class FlightRecorder:
         self._closed = False
         #: Log time until which poses heard on their own keys are in the frames, ns.
         self._framed_until_ns = -1
+        #: (frame_seq, log time ns) of the last pose written as heard on its key, by key,
+        #: while no frame came: its frame, if it comes next, does not write it again.
+        self._heard_poses: dict[str, tuple[int, int]] = {}
         self._sample_period_ns = 0 if sample_rate_hz is None else round(1e9 / sample_rate_hz)
         self._check_period_ns = (
             0 if sample_rate_hz is None else max(self._sample_period_ns, round(1e9 / CHECK_RATE_HZ))
@@ -366,9 +371,15 @@ class FlightRecorder:
         if self._closed:
             raise RuntimeError("the recorder is closed")
         route = self._routes.get(key) or self._route(key)
-        if route.pose and not from_frame and log_time_ns < self._framed_until_ns:
-            self.stats.in_frames += 1
-            return True
+        if route.pose and not from_frame:
+            if log_time_ns < self._framed_until_ns:
+                self.stats.in_frames += 1
+                return True
+            # Frames may start any time: a pose heard just before its own frame (Zenoh
+            # orders samples per key, not across keys) is not written again from it.
+            found = _FRAME_SEQ.search(payload)
+            if found is not None:
+                self._heard_poses[key] = (int(found.group(1)), log_time_ns)
         # The stamp straight from the JSON: digits, so an int >= 0 (None if out of range).
         stamp: int | None = None
         sampled = True
@@ -421,10 +432,24 @@ class FlightRecorder:
             self.stats.derived[extra.topic] += 1
         if route.frame:
             body_pose = self.keys.body_pose
+            heard = self._heard_poses
+            seq = _FRAME_SEQ.search(payload) if heard else None
             for body, pose in frame_poses(payload):
                 if _BODY_ID.fullmatch(body):
                     self._framed_until_ns = log_time_ns + FRAMED_NS
-                    self._write(body_pose(body), pose, log_time_ns, None, True)
+                    pose_key = body_pose(body)
+                    if heard and seq is not None:
+                        before = heard.pop(pose_key, None)
+                        if (
+                            before is not None
+                            and before[0] == int(seq.group(1))
+                            and 0 <= log_time_ns - before[1] < FRAMED_NS
+                        ):
+                            self.stats.in_frames += 1
+                            continue
+                    self._write(pose_key, pose, log_time_ns, None, True)
+            if heard and self._framed_until_ns > log_time_ns:
+                heard.clear()  # frames come: no pose is heard on its key any more
         return True
 
     def _route(self, key: str) -> _Route:

@@ -168,7 +168,9 @@ def _burst_at_a_held_subscriber(
     key = bus.keys.formation("d7")
 
     def on_put(_key: str, payload: bytes) -> None:
-        release.wait(10)
+        # Held for longer than a dropping burst takes: each of its puts may wait
+        # TX_QUEUE's wait_before_drop (20 ms) for room before it is dropped.
+        release.wait(30)
         got.append(payload)
 
     bus.subscribe_raw(key, on_put)
@@ -195,7 +197,7 @@ def _burst_at_a_held_subscriber(
         out_while_held = not release.is_set()
         release.set()
         other.put(key, b"end")
-        wait_for(lambda: got and got[-1] == b"end", timeout=20, what="the end of the burst")
+        wait_for(lambda: got and got[-1] == b"end", timeout=40, what="the end of the burst")
     return [g for g in got[:-1] if g != b"probe"], out_while_held  # a late probe of the wait
 
 
@@ -209,11 +211,13 @@ def test_one_shot_messages_wait_for_room_rather_than_drop(
 
 
 def test_a_stream_publisher_drops_when_the_queues_are_full(bus: Bus, zenoh_router: str) -> None:
-    """A stream's next sample supersedes a lost one, so its publisher never waits.
+    """A stream's next sample supersedes a lost one, so its publisher does not wait for a
+    held subscriber: a put finds no room for 20 ms (``TX_QUEUE``), and it is dropped.
 
-    24 MB at a held subscriber: more than the router's queue and the sockets' buffers hold.
+    60 MB at a held subscriber: more than the router's queues and the sockets' buffers hold
+    (24 MB all fitted once the queues were TX_QUEUE's).
     """
-    count = 400
+    count = 1000
     arrived, out_while_held = _burst_at_a_held_subscriber(
         bus, zenoh_router, "stream publisher", count
     )

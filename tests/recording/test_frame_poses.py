@@ -120,3 +120,22 @@ def test_a_frame_naming_no_key_derives_nothing(tmp_path: Path) -> None:
         KEYS.body_pose("d1"),
         KEYS.command("d1"),
     ]
+
+
+def test_a_pose_heard_just_before_its_frame_is_written_once(tmp_path: Path) -> None:
+    """Zenoh orders samples per key, not across keys: as frames start, a body's pose may
+    come on its key before the frame that holds it. Only a pose of that same frame is
+    skipped; another body's, or an older frame's, is written from the frame."""
+    path = tmp_path / "run.mcap"
+    frame, poses = ingested(["d1", "pointer"], seq=5)
+    _, older = ingested(["d1", "pointer"], seq=4)
+    with FlightRecorder(path) as rec:
+        assert rec.write(KEYS.body_pose("d1"), poses[0], T0)  # frame 5's, ahead of it
+        assert rec.write(KEYS.body_pose("pointer"), older[1], T0 + 1)  # frame 4's
+        assert rec.write(KEYS.mocap_frame(), frame, T0 + 2)
+        assert rec.stats.in_frames == 1
+    got = recorded(path)
+    assert [(k, d) for k, _, d in got if k == KEYS.body_pose("d1")] == [
+        (KEYS.body_pose("d1"), poses[0])
+    ]
+    assert [d for k, _, d in got if k == KEYS.body_pose("pointer")] == [older[1], poses[1]]
