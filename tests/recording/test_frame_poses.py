@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from services.mocap.frames import BodySpec, encode_body_poses, encode_mocap_frame
 from services.mocap.gate import Verdict
 from shared.keys import Keys
-from shared.models import BodyPose, FlightCommand, MocapFrame
+from shared.models import BodyPose, FlightCommand
 from shared.recording import read_messages
 from shared.recording.frame_poses import frame_poses
 from shared.recording.writer import FRAMED_NS, FlightRecorder
@@ -39,22 +39,12 @@ def test_an_ingested_frame_is_cut_into_exactly_its_poses(ids: list[str]) -> None
     assert frame_poses(frame) == list(zip(ids, poses, strict=True))
 
 
-def test_a_frame_in_another_layout_is_parsed() -> None:
-    pose = BodyPose(
-        body="d1",
-        frame_seq=3,
-        stamp_ns=T0,
-        position=(1.0, 2.0, 3.0),
-        quaternion=(0.0, 0.0, 0.0, 1.0),
-        yaw=0.0,
-        segment=((1.0, 2.0, 3.0), (1.0, 2.5, 3.0)),
-        tracked=True,
-        quality="ok",
-    )
-    frame = MocapFrame(frame_seq=3, stamp_ns=T0, source="x", bodies=[pose])
+def test_a_frame_in_another_layout_is_parsed(samples) -> None:
+    frame = samples(3)[0][1]  # a MocapFrame of d1 and the pointer
     spaced = json.dumps(json.loads(frame.model_dump_json()), indent=2).encode()
-    [(body, payload)] = frame_poses(spaced)
-    assert body == "d1" and BodyPose.model_validate_json(payload) == pose
+    got = frame_poses(spaced)
+    assert [body for body, _ in got] == ["d1", "pointer"]
+    assert [BodyPose.model_validate_json(p) for _, p in got] == frame.bodies
 
 
 def test_what_is_not_a_frame_gives_no_poses() -> None:
