@@ -35,20 +35,28 @@ def bindable(address: str, ports: Sequence[int]) -> bool:
             s.close()
 
 
+#: Addresses used of each 127.0.X.0/24 of a block.
+PER_BLOCK = 250
+
+
 def loopback_block(count: int, ports: Sequence[int] = (5556, 5554)) -> list[str]:
-    """``count`` addresses 127.0.X.1.. whose AR.Drone ports are free, X random in 10..250.
+    """``count`` addresses 127.0.X.1.. whose AR.Drone ports are free, X random in 10..250;
+    past 250 drones they go on in 127.0.X+1, and so on.
 
     Linux routes all of 127/8 to ``lo``, so each simulated drone can have its own
     address with the real AR.Drone ports (``docs/protocol.md``), and runs in
     parallel do not collide.
 
     Raises:
-        OSError: no free block after 200 tries.
+        OSError: no free block after 200 tries, or too many drones for 127.0/16.
     """
+    blocks = -(-count // PER_BLOCK)
+    if blocks > 240:
+        raise OSError(f"{count} drones do not fit in 127.0.10-250.x")
     rng = random.Random()
     for _ in range(200):
-        block = rng.randint(10, 250)
-        addresses = [f"127.0.{block}.{i + 1}" for i in range(count)]
+        block = rng.randint(10, 251 - blocks)
+        addresses = [f"127.0.{block + i // PER_BLOCK}.{i % PER_BLOCK + 1}" for i in range(count)]
         if all(bindable(a, ports) for a in addresses):
             return addresses
     raise OSError("no free block of loopback addresses for the simulated drones")
