@@ -41,7 +41,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from bench._report import machine, write_section  # noqa: E402
-from bench.floor import STEP_S, floor  # noqa: E402
+from bench.floor import CAUSAL_HORIZON_S, STEP_S, causal_floor, floor  # noqa: E402
 from bench.offline import (  # noqa: E402
     POINTER_AT,
     Trace,
@@ -55,7 +55,7 @@ from bench.offline import Path as PointerPath  # noqa: E402
 from services.report.metrics import ErrorSeries, Tolerances, compute_metrics  # noqa: E402
 from services.report.reference import PAPER_REFERENCES  # noqa: E402
 from services.sim.pointer import Brisk  # noqa: E402
-from shared.fleet import SimDynamicsConfig  # noqa: E402
+from shared.fleet import ControlConfig, SimDynamicsConfig  # noqa: E402
 from shared.geometry import goal_segment, segment_from_pose  # noqa: E402
 from shared.models import FormationSpec, Law  # noqa: E402
 
@@ -137,6 +137,35 @@ def brisk_floor(speed: float) -> tuple[float, float, float]:
         goals.append(goal_segment(segment_from_pose(pos, yaw, 0.5, "+x"), shape).mean(axis=0))
         yaws.append(yaw)
     p50, p95, th95 = floor(t, np.array(goals), np.array(yaws)).percentiles(BRISK_FROM_S)
+    return p50, p95, math.degrees(th95)
+
+
+#: The laws' control rate, Hz (the causal floor re-plans at it).
+CONTROL_HZ = ControlConfig().control_rate_hz
+#: The causal floors' predictions: (label, the master's acceleration fading over s; 0: none).
+CAUSAL_PREDICTIONS = (("constant velocity", 0.0), ("acceleration fading 1 s", 1.0))
+#: Preview handed to the causal floor (the master's true future), s.
+PREVIEWS_S = (0.25, 0.5, 1.0)
+
+
+def brisk_causal_floor(
+    speed: float, accel_fade_s: float, preview_s: float = 0.0
+) -> tuple[float, float, float]:
+    """The causal floor's (|T| p50, p95 m, |θ| p95 deg) on the brisk path.
+
+    Re-solved at the laws' control rate (30 Hz) from the master's past poses
+    (``bench.floor.causal_floor``).
+    """
+    path = brisk_path(speed)
+    shape = brisk_spec("default").geometry
+    t = np.arange(0.0, BRISK_S + 1e-9, 1.0 / CONTROL_HZ)
+    poses = [path(float(x)) for x in t]
+    master = np.array([p for p, _ in poses])
+    yaws = np.array([y for _, y in poses])
+    at = np.array(POINTER_AT)
+    offset = goal_segment(segment_from_pose(at, 0.0, 0.5, "+x"), shape).mean(axis=0) - at
+    result = causal_floor(t, master, yaws, offset, accel_fade_s=accel_fade_s, preview_s=preview_s)
+    p50, p95, th95 = result.percentiles(BRISK_FROM_S)
     return p50, p95, math.degrees(th95)
 
 
@@ -337,7 +366,11 @@ def still_master() -> list[str]:
 def brisk() -> list[str]:
     rows = []
     for speed in (1.0, 0.5):
-        f50, f95, fth = brisk_floor(speed)
+        f50, f95, _ = brisk_floor(speed)
+        floors = [f"{f50:.3f} / {f95:.3f} m"]
+        for _, fade in CAUSAL_PREDICTIONS:
+            c50, c95, _ = brisk_causal_floor(speed, fade)
+            floors.append(f"{c50:.3f} / {c95:.3f} m")
         for law in OFFLINE_LAWS:
             (s,) = run(
                 [brisk_spec(law)], [BRISK_START], brisk_path(speed), BRISK_S, seed=1, **NOISE
@@ -345,8 +378,19 @@ def brisk() -> list[str]:
             p50, p95, th95 = percentiles(s.trace, BRISK_FROM_S)
             rows.append(
                 f"| {speed:g} | {law} | {p50:.3f} m | {p95:.3f} m | {th95:.2f}° "
-                f"| {f50:.3f} m | {f95:.3f} m | {fth:.2f}° |"
+                f"| {' | '.join(floors)} |"
             )
+    return rows
+
+
+def brisk_preview(speed: float = 1.0) -> list[str]:
+    rows = []
+    for preview in (0.0, *PREVIEWS_S):
+        cells = []
+        for _, fade in CAUSAL_PREDICTIONS:
+            p50, p95, _ = brisk_causal_floor(speed, fade, preview)
+            cells.append(f"{p50:.3f} / {p95:.3f} m")
+        rows.append(f"| {preview:g} s | {' | '.join(cells)} |")
     return rows
 
 
@@ -420,12 +464,28 @@ def offline_section(seeds: int) -> str:
             "discretised airframe model with its tilt box, climb-rate and yaw-rate limits, "
             "lags and drag, knowing the whole trajectory in advance, solved by ADMM; with "
             "that preview the dead time costs nothing, so the gap to it includes the "
-            "dead time's prediction):",
+            "dead time's prediction; its \\|θ\\| p95 is under 0.01°). *Causal floor*: the "
+            "same problem re-solved at every 30 Hz control step over a "
+            f"{CAUSAL_HORIZON_S:g} s horizon knowing only the master's past (its true poses, "
+            "no noise), extrapolated at constant velocity and turn rate, or with its "
+            "acceleration and turn-rate change fading over 1 s on top (the predictive law's "
+            "prediction); the true airframe model, its state known exactly, the dead time "
+            "predicted by replaying the references in flight (`bench.floor.causal_floor`). "
+            "What a law loses to its causal floor is the law's; what the causal floor loses "
+            "to the floor is the prediction's:",
             "",
-            "| S | law | \\|T\\| p50 | \\|T\\| p95 | \\|θ\\| p95 | floor p50 | floor p95 "
-            "| floor \\|θ\\| p95 |",
+            "| S | law | \\|T\\| p50 | \\|T\\| p95 | \\|θ\\| p95 | floor p50 / p95 "
+            "| causal floor, constant velocity | causal floor, acceleration fading 1 s |",
             "|---|---|---|---|---|---|---|---|",
             *brisk(),
+            "",
+            "How much foresight the brisk goal needs at S = 1: the causal floor handed the "
+            "master's true future that far ahead (extrapolated from there on), "
+            "\\|T\\| p50 / p95:",
+            "",
+            "| preview | constant velocity | acceleration fading 1 s |",
+            "|---|---|---|",
+            *brisk_preview(),
             "",
             "Our laws against a plant that is not their model: the paper's trials "
             "(settled, overshoot), the still master (\\|T\\| p95, \\|θ\\| p95) and the "

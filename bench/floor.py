@@ -276,3 +276,231 @@ def floor(
         distance=np.linalg.norm(err, axis=1),
         theta=np.remainder(yaw[1:] - psi[:, 0] + math.pi, 2 * math.pi) - math.pi,
     )
+
+
+# ------------------------------------------------------------------ the causal floor
+
+#: s, the causal floor's horizon (longer changes nothing: ``docs/benchmarks.md``).
+CAUSAL_HORIZON_S = 2.0
+#: most ADMM iterations per channel and step of the causal floor (warm-started).
+CAUSAL_ITERATIONS = 400
+
+
+class _Receding:
+    """One channel's finite-horizon problem, re-solved every step from a given state.
+
+    ``min ||G u + F x0 - target||² + smooth·||u - shift(u, u_prev)||²`` within
+    ``project``: the floor's problem over ``n`` steps, the change of ``u``
+    counted from the reference already sent.
+    """
+
+    def __init__(self, ch: Channel, n: int, smooth: float) -> None:
+        self.ch = ch
+        self.g = _toeplitz(ch.response(n))
+        k = ch.a.shape[0]
+        free = np.empty((n, k))
+        x = np.eye(k)
+        for i in range(n):
+            x = ch.a @ x
+            free[i] = x[0]
+        self.free = free
+        d = np.eye(n) - np.eye(n, k=-1)
+        hess = self.g.T @ self.g + smooth * (d.T @ d)
+        eig = np.linalg.eigvalsh(hess)
+        self.rho = 0.1 * math.sqrt(max(float(eig[0]), 1e-12) * float(eig[-1]))
+        self.unconstrained = np.linalg.inv(hess)
+        self.inv = np.linalg.inv(hess + self.rho * np.eye(n))
+        self.smooth = smooth
+        self.n = n
+        self.capped = 0
+        """steps whose ADMM stopped at the iteration cap (its plan projected into the box)."""
+
+    def solve(
+        self,
+        x0: FloatArray,
+        targets: FloatArray,
+        u_prev: FloatArray,
+        project: Callable[[FloatArray], FloatArray],
+        warm: tuple[FloatArray, FloatArray] | None,
+    ) -> tuple[FloatArray, tuple[FloatArray, FloatArray]]:
+        """The plan (n, k) from states ``x0`` (state, k) to ``targets`` (n, k).
+
+        Returns the plan and ADMM's state (for the next step's warm start).
+        """
+        rhs = self.g.T @ (targets - self.free @ x0)
+        rhs[0] += self.smooth * u_prev
+        u = self.unconstrained @ rhs
+        if np.allclose(project(u), u, rtol=0.0, atol=1e-9):
+            return u, (u, np.zeros_like(u))
+        if warm is None:
+            z, w = project(u), np.zeros_like(u)
+        else:
+            z = np.concatenate([warm[0][1:], warm[0][-1:]])
+            w = np.concatenate([warm[1][1:], warm[1][-1:]])
+        tol = 1e-4 * self.ch.limit
+        rho = self.rho
+        for _ in range(CAUSAL_ITERATIONS):
+            x = self.inv @ (rhs + rho * (z - w))
+            z_new = project(x + w)
+            w = w + x - z_new
+            moved = float(np.max(np.abs(z_new - z)))
+            z = z_new
+            if float(np.max(np.abs(x - z))) < tol and moved < tol:
+                break
+        else:
+            self.capped += 1
+        return z, (z, w)
+
+
+def _body_box(yaw: FloatArray, lim: float) -> Callable[[FloatArray], FloatArray]:
+    c, s = np.cos(yaw), np.sin(yaw)
+
+    def project(u: FloatArray) -> FloatArray:
+        fwd = np.clip(c * u[:, 0] + s * u[:, 1], -lim, lim)
+        left = np.clip(-s * u[:, 0] + c * u[:, 1], -lim, lim)
+        return np.stack([c * fwd - s * left, s * fwd + c * left], axis=1)
+
+    return project
+
+
+def _rate(x: FloatArray, k: int, h: float) -> tuple[FloatArray, FloatArray]:
+    """Velocity and acceleration at sample ``k`` from samples ``k-2..k`` only (backward)."""
+    if k >= 2:
+        v = (3.0 * x[k] - 4.0 * x[k - 1] + x[k - 2]) / (2.0 * h)
+        a = (x[k] - 2.0 * x[k - 1] + x[k - 2]) / (h * h)
+    elif k == 1:
+        v, a = (x[1] - x[0]) / h, np.zeros_like(x[0])
+    else:
+        v, a = np.zeros_like(x[0]), np.zeros_like(x[0])
+    return v, a
+
+
+@dataclass(frozen=True)
+class CausalFloor(Floor):
+    """:class:`Floor`'s errors, and the steps whose ADMM stopped at its cap.
+
+    Attributes:
+        capped: (horizontal, vertical, yaw) steps at :data:`CAUSAL_ITERATIONS`.
+    """
+
+    capped: tuple[int, int, int] = (0, 0, 0)
+
+
+def causal_floor(
+    t: npt.ArrayLike,
+    master: npt.ArrayLike,
+    master_yaw: npt.ArrayLike,
+    offset: npt.ArrayLike,
+    airframe: Airframe | None = None,
+    *,
+    horizon_s: float = CAUSAL_HORIZON_S,
+    accel_fade_s: float = 0.0,
+    preview_s: float = 0.0,
+    smooth: float = 1e-4,
+) -> CausalFloor:
+    """The best tracking without preview: the floor's problem re-solved every step.
+
+    ``t`` (s, (n,), evenly spaced: the control step), ``master`` (m, world,
+    (n, 3)) and ``master_yaw`` (rad, (n,)) are the master's true poses at each
+    control step; the goal is the master's position plus ``offset`` (m, (3,),
+    in the master's frame: x forward, y left) turned by its yaw, the goal's
+    heading the master's. At step k the solver knows the master's poses up to
+    t[k] only (no noise): its velocity and turn rate (and, with
+    ``accel_fade_s`` > 0, its acceleration and turn-rate change fading with
+    that time constant) from its last three poses, extrapolated over the
+    dead time and ``horizon_s``. The slave is the airframe's linear model
+    (the floor's channels) with its dead time rounded to whole steps, its
+    state known exactly: the state when this step's reference takes effect is
+    the replay of the references in flight. The horizontal box turns with the
+    slave's planned heading. The first reference of each plan is sent.
+
+    ``preview_s`` > 0 hands the solver the master's true future that far ahead
+    (extrapolated from there on): how much foresight a target needs.
+
+    The slave starts on its goal at rest with the master (the brisk path
+    starts at rest).
+    """
+    m = airframe or Airframe()
+    t = np.asarray(t, dtype=float)
+    pos = np.asarray(master, dtype=float)
+    yaw = np.unwrap(np.asarray(master_yaw, dtype=float))
+    r = np.asarray(offset, dtype=float)
+    h = float(t[1] - t[0])
+    n_plan = max(2, round(horizon_s / h))
+    delay = round(m.dead_time_s / h)
+
+    def goal(p: FloatArray, psi: FloatArray) -> FloatArray:
+        c, s = np.cos(psi), np.sin(psi)
+        return np.stack(
+            [p[..., 0] + c * r[0] - s * r[1], p[..., 1] + s * r[0] + c * r[1], p[..., 2] + r[2]],
+            axis=-1,
+        )
+
+    true_goal = goal(pos, yaw)
+    ch_h, ch_v, ch_y = horizontal(m, h), vertical(m, h), heading(m, h)
+    rh, rv, ry = (_Receding(ch, n_plan, smooth) for ch in (ch_h, ch_v, ch_y))
+    lim_v, lim_y = ch_v.limit, ch_y.limit
+
+    def clip_v(u: FloatArray) -> FloatArray:
+        return np.clip(u, -lim_v, lim_v)
+
+    def clip_y(u: FloatArray) -> FloatArray:
+        return np.clip(u, -lim_y, lim_y)
+
+    # States: horizontal (3, 2) = position, velocity, acceleration per x/y column.
+    xh = np.zeros((3, 2))
+    xh[0] = true_goal[0, :2]
+    xv = np.array([[true_goal[0, 2]], [0.0]])
+    xy = np.array([[yaw[0]], [0.0]])
+    flight: list[tuple[FloatArray, FloatArray, FloatArray]] = [
+        (np.zeros(2), np.zeros(1), np.zeros(1)) for _ in range(delay)
+    ]
+    warm_h = warm_v = warm_y = None
+    sent_h, sent_v, sent_y = np.zeros(2), np.zeros(1), np.zeros(1)
+    steps = np.arange(1, n_plan + 1)
+    n = t.size
+    dist = np.empty(n - 1)
+    theta = np.empty(n - 1)
+    preview = round(preview_s / h)
+    for k in range(n - 1):
+        known = min(k + preview, n - 1)
+        v, a = _rate(pos, known, h)
+        w, dw = _rate(yaw, known, h)
+        index = k + delay + steps
+        tau = np.maximum(index - known, 0) * h
+        if accel_fade_s > 0:
+            e = 1.0 - np.exp(-tau / accel_fade_s)
+            dp = accel_fade_s * (tau - accel_fade_s * e)
+        else:
+            dp = np.zeros_like(tau)
+        p_pred = pos[known] + np.outer(tau, v) + np.outer(dp, a)
+        psi_pred = yaw[known] + w * tau + dw * dp
+        seen = index <= known
+        p_pred[seen] = pos[index[seen]]
+        psi_pred[seen] = yaw[index[seen]]
+        g_pred = goal(p_pred, psi_pred)
+        # The state when this step's reference takes effect.
+        ph, pv, py = xh.copy(), xv.copy(), xy.copy()
+        for uh, uv, uy in flight:
+            ph = ch_h.a @ ph + np.outer(ch_h.b, uh)
+            pv = ch_v.a @ pv + np.outer(ch_v.b, uv)
+            py = ch_y.a @ py + np.outer(ch_y.b, uy)
+        plan_y, warm_y = ry.solve(py, psi_pred[:, None], sent_y, clip_y, warm_y)
+        headings = np.concatenate([py[0], (ry.g @ plan_y + ry.free @ py)[:-1, 0]])
+        plan_h, warm_h = rh.solve(
+            ph, g_pred[:, :2], sent_h, _body_box(headings, ch_h.limit), warm_h
+        )
+        plan_v, warm_v = rv.solve(pv, g_pred[:, 2:3], sent_v, clip_v, warm_v)
+        sent_h, sent_v, sent_y = plan_h[0].copy(), plan_v[0].copy(), plan_y[0].copy()
+        flight.append((sent_h, sent_v, sent_y))
+        uh, uv, uy = flight.pop(0)
+        uh = _body_box(xy[0], ch_h.limit)(uh[None, :])[0]
+        xh = ch_h.a @ xh + np.outer(ch_h.b, uh)
+        xv = ch_v.a @ xv + np.outer(ch_v.b, uv)
+        xy = ch_y.a @ xy + np.outer(ch_y.b, uy)
+        err = true_goal[k + 1] - np.array([xh[0, 0], xh[0, 1], xv[0, 0]])
+        dist[k] = float(np.linalg.norm(err))
+        theta[k] = math.remainder(float(yaw[k + 1] - xy[0, 0]), 2 * math.pi)
+    return CausalFloor(
+        t=t[1:], distance=dist, theta=theta, capped=(rh.capped, rv.capped, ry.capped)
+    )

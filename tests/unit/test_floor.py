@@ -1,4 +1,5 @@
-"""bench/floor.py: the offline optimal control's channels and its ADMM solver, on cases
+"""bench/floor.py: the offline optimal control's channels and its ADMM solver, and the
+causal floor (the same problem re-solved each step from the master's past), on cases
 with a known answer."""
 
 from __future__ import annotations
@@ -8,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from bench.floor import STEP_S, Channel, FloorError, _solve, floor, horizontal
+from bench.floor import STEP_S, Channel, FloorError, _solve, causal_floor, floor, horizontal
 from shared.airframe import Airframe
 
 
@@ -81,3 +82,45 @@ def test_a_solver_that_runs_out_of_iterations_says_so() -> None:
     goal[t >= 2.0, 0] = 3.0
     with pytest.raises(FloorError):
         floor(t, goal, np.zeros(t.size), iterations=5)
+
+
+CONTROL_S = 1.0 / 30.0
+
+
+def crabbing(t: np.ndarray, v: float, w: float) -> tuple[np.ndarray, np.ndarray]:
+    """A master at ``v`` along x (and climbing at v/4) while it turns at ``w``."""
+    return np.stack([v * t, np.zeros_like(t), 1.0 + 0.25 * v * t], axis=1), w * t
+
+
+def test_causal_floor_tracks_a_master_its_extrapolation_predicts() -> None:
+    # At constant velocity and turn rate (the goal, 1.5 m to the left, swinging round
+    # it) the extrapolation is the future: once the start-up (from rest onto a
+    # moving goal) is over, nothing is left.
+    t = np.arange(0.0, 8.0 + 1e-9, CONTROL_S)
+    master, yaw = crabbing(t, 0.5, 0.3)
+    got = causal_floor(t, master, yaw, (0.0, 1.5, 0.0))
+    _p50, p95, th95 = got.percentiles(4.0)
+    assert p95 < 2e-3 and th95 < 1e-3
+    assert got.distance[:5].max() > 0.005  # it did start from rest
+
+
+def test_causal_floor_pays_for_what_it_cannot_foresee() -> None:
+    # The master sets off at 1 m/s at 2 s. The floor knows and leaves early; the
+    # causal floor sees it only as it happens and acts a dead time later, by when
+    # the goal is about v·(dead time + a step) ahead; handed 1 s of the future it
+    # is nearly as good as the floor.
+    t = np.arange(0.0, 6.0 + 1e-9, CONTROL_S)
+    master = np.zeros((t.size, 3))
+    master[:, 2] = 1.0
+    master[:, 0] = np.maximum(t - 2.0, 0.0)
+    yaw = np.zeros(t.size)
+    offset = (0.0, 1.5, 0.0)
+    causal = causal_floor(t, master, yaw, offset)
+    foreseen = causal_floor(t, master, yaw, offset, preview_s=1.0)
+    known = floor(t, master + np.array(offset), yaw)
+    late = float(causal.distance.max())
+    dead_s = Airframe().dead_time_s
+    assert late > 1.0 * dead_s
+    assert float(foreseen.distance.max()) < 0.3 * late
+    assert float(known.distance.max()) < 0.3 * late
+    assert causal.percentiles(5.0)[1] < 2e-3  # and it catches up
