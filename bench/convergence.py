@@ -142,8 +142,9 @@ def brisk_floor(speed: float) -> tuple[float, float, float]:
 
 #: The laws' control rate, Hz (the causal floor re-plans at it).
 CONTROL_HZ = ControlConfig().control_rate_hz
-#: The causal floors' predictions: (label, the master's acceleration fading over s; 0: none).
-CAUSAL_PREDICTIONS = (("constant velocity", 0.0), ("acceleration fading 1 s", 1.0))
+#: The causal floors' predictions: (label, the master's acceleration's fade, s;
+#: 0: none, inf: held).
+CAUSAL_PREDICTIONS = (("constant velocity", 0.0), ("constant acceleration", math.inf))
 #: Preview handed to the causal floor (the master's true future), s.
 PREVIEWS_S = (0.25, 0.5, 1.0)
 
@@ -467,15 +468,15 @@ def offline_section(seeds: int) -> str:
             "dead time's prediction; its \\|θ\\| p95 is under 0.01°). *Causal floor*: the "
             "same problem re-solved at every 30 Hz control step over a "
             f"{CAUSAL_HORIZON_S:g} s horizon knowing only the master's past (its true poses, "
-            "no noise), extrapolated at constant velocity and turn rate, or with its "
-            "acceleration and turn-rate change fading over 1 s on top (the predictive law's "
-            "prediction); the true airframe model, its state known exactly, the dead time "
+            "no noise), extrapolated at constant velocity and turn rate, or at constant "
+            "acceleration and turn-rate change (the predictive law's prediction); the true "
+            "airframe model, its state known exactly, the dead time "
             "predicted by replaying the references in flight (`bench.floor.causal_floor`). "
             "What a law loses to its causal floor is the law's; what the causal floor loses "
             "to the floor is the prediction's:",
             "",
             "| S | law | \\|T\\| p50 | \\|T\\| p95 | \\|θ\\| p95 | floor p50 / p95 "
-            "| causal floor, constant velocity | causal floor, acceleration fading 1 s |",
+            "| causal floor, constant velocity | causal floor, constant acceleration |",
             "|---|---|---|---|---|---|---|---|",
             *brisk(),
             "",
@@ -483,7 +484,7 @@ def offline_section(seeds: int) -> str:
             "master's true future that far ahead (extrapolated from there on), "
             "\\|T\\| p50 / p95:",
             "",
-            "| preview | constant velocity | acceleration fading 1 s |",
+            "| preview | constant velocity | constant acceleration |",
             "|---|---|---|",
             *brisk_preview(),
             "",

@@ -407,7 +407,7 @@ def causal_floor(
     heading the master's. At step k the solver knows the master's poses up to
     t[k] only (no noise): its velocity and turn rate (and, with
     ``accel_fade_s`` > 0, its acceleration and turn-rate change fading with
-    that time constant) from its last three poses, extrapolated over the
+    that time constant; ``math.inf``: held) from its last three poses, extrapolated over the
     dead time and ``horizon_s``. The slave is the airframe's linear model
     (the floor's channels) with its dead time rounded to whole steps, its
     state known exactly: the state when this step's reference takes effect is
@@ -468,7 +468,9 @@ def causal_floor(
         w, dw = _rate(yaw, known, h)
         index = k + delay + steps
         tau = np.maximum(index - known, 0) * h
-        if accel_fade_s > 0:
+        if math.isinf(accel_fade_s):
+            dp = 0.5 * tau * tau
+        elif accel_fade_s > 0:
             e = 1.0 - np.exp(-tau / accel_fade_s)
             dp = accel_fade_s * (tau - accel_fade_s * e)
         else:

@@ -8,7 +8,7 @@ flight replayed through the :class:`~shared.airframe.Airframe` over the dead
 time), predicts the goal over a short horizon (the master at constant
 velocity and turn rate: the goal, at ``r`` from the master's midpoint, moves at
 ``v`` and turns round it at ``ω``; on top, the goal's acceleration from the
-master's poses, fading with ``accel_fade_s``), and solves, over that horizon, for the
+master's poses, held), and solves, over that horizon, for the
 references that keep the slave on its goal within the airframe's limits:
 
 * **horizontal** (x and y together): the tilt's acceleration follows its
@@ -38,10 +38,11 @@ while a reference is at its limit), against drift the model does not have. Like
 the ``default`` law it never asks to hover.
 
 What limits it is the prediction, not the plan: offline on the brisk master
-at full speed (bench.convergence's path), \|T\| p50 / p95 is 0.565 / 2.14 m
-with the goal at constant velocity, 0.262 / 1.29 m with its acceleration fading
-over 1 s, and 0.028 / 0.41 m when the plan is handed the goal's true future
-over its 1.2 s (an oracle; the floor, which knows all of it, 0.011 / 0.20 m).
+at full speed (bench.convergence's path), \|T\| p50 / p95 is 0.22 / 1.19 m;
+the causal floor (``bench/floor.py``: the same kind of plan over 2 s with the
+true model and state, no noise, the master's past only) is 0.20 / 1.08 m with
+this prediction and 0.68 / 2.20 m at constant velocity; the floor, which
+knows the whole future, 0.011 / 0.20 m.
 
 Cost: about 1 ms of CPU a step on a loaded 2-core host (the ``default`` law:
 0.1-0.2 ms), most of it ADMM's small matrix products when the box binds.
@@ -87,8 +88,6 @@ class PredictiveParams:
             steps, per that of the position (m² per (m/s²)²).
         r_change_z: the same for the climb-rate reference (m² per (m/s)²).
         iterations: most ADMM iterations a step when the box binds.
-        accel_fade_s: s, the goal's acceleration (from the master's poses) is
-            extrapolated fading with this time constant (0: constant velocity).
         ki: 1/s, integral gain (target shift per m·s of error).
         integral_zone_m: m, the integral only runs closer than this.
         integral_limit_m: m, cap on the integral's target shift.
@@ -99,12 +98,11 @@ class PredictiveParams:
     airframe: Airframe = field(default_factory=Airframe)
     tolerance: Tolerance = field(default_factory=Tolerance)
     step_s: float = 0.1
-    horizon_steps: int = 12
-    q_velocity: float = 0.3
+    horizon_steps: int = 10
+    q_velocity: float = 0.2
     r_change: float = 0.002
     r_change_z: float = 0.01
     iterations: int = 12
-    accel_fade_s: float = 1.0
     ki: float = 0.6
     integral_zone_m: float = 0.3
     integral_limit_m: float = 0.15
@@ -247,6 +245,7 @@ class PredictiveLaw(DefaultLaw):
             pp.r_change_z,
         )
         self._tau = h * np.arange(1, n + 1)
+        self._half_tau2 = 0.5 * self._tau * self._tau
         self._a_max = m.gravity_m_s2 * math.tan(m.euler_angle_max_rad)
         self._eye_n = np.eye(n)
         self._to_body = np.zeros((2 * n, 2 * n))
@@ -315,8 +314,8 @@ class PredictiveLaw(DefaultLaw):
         velocities at the plan's steps: horizontal (N, 2), vertical (N, 1).
 
         The master at constant velocity ``v = v_goal - ω × r`` and turn rate ω, the
-        goal's offset ``r`` turning with it; with ``accel_fade_s``, the goal's
-        acceleration fading over the horizon on top.
+        goal's offset ``r`` turning with it; the goal's acceleration, held over the
+        horizon, on top.
         """
         ex, ey, ez = ahead.error
         gvx, gvy, gvz = ahead.goal_velocity
@@ -334,20 +333,19 @@ class PredictiveLaw(DefaultLaw):
         velocity_xy[:, 1] = vmy + w * rot_x
         target_z = np.asarray((ez + gvz * tau)[:, None], dtype=np.float64)
         velocity_z = np.full((tau.size, 1), gvz)
-        fade = self.plan_params.accel_fade_s
-        if fade > 0:
-            # The goal's acceleration a·exp(-τ/fade): Δv = a·fade·(1 - e),
-            # Δp = a·fade·(τ - fade·(1 - e)). (Its turn's -ω²r is in r's rotation.)
-            agx, agy, agz = acceleration
-            agx, agy = agx + w * w * rx, agy + w * w * ry
-            e = 1.0 - np.exp(-tau / fade)
-            dv, dp = fade * e, fade * (tau - fade * e)
-            target_xy[:, 0] += agx * dp
-            target_xy[:, 1] += agy * dp
-            velocity_xy[:, 0] += agx * dv
-            velocity_xy[:, 1] += agy * dv
-            target_z[:, 0] += agz * dp
-            velocity_z[:, 0] += agz * dv
+        # The goal's acceleration a, held: Δv = a·τ, Δp = a·τ²/2. (Its turn's
+        # -ω²r is in r's rotation.) Held rather than faded: offline on the brisk
+        # master at full speed (horizon 1.2 s, q_velocity 0.3) a fade over 1 s gave
+        # |T| p50 / p95 0.262 / 1.294 m, over 5 s 0.245 / 1.208 m, held 0.238 / 1.184 m.
+        agx, agy, agz = acceleration
+        agx, agy = agx + w * w * rx, agy + w * w * ry
+        dp = self._half_tau2
+        target_xy[:, 0] += agx * dp
+        target_xy[:, 1] += agy * dp
+        velocity_xy[:, 0] += agx * tau
+        velocity_xy[:, 1] += agy * tau
+        target_z[:, 0] += agz * dp
+        velocity_z[:, 0] += agz * tau
         return target_xy, velocity_xy, target_z, velocity_z
 
     def step(
