@@ -395,14 +395,45 @@ def brisk_preview(speed: float = 1.0) -> list[str]:
     return rows
 
 
+#: The brisk chain's run, s.
+CHAIN_S = 40.0
+
+
+def chain_floors(k: int, speed: float) -> str:
+    """The floor and the causal floor (held acceleration) of the brisk chain's k-th slave.
+
+    Its goal as if every drone before it were on its own: ``1.5·k`` m to the
+    pointer's left, turning with it. Cells "p50 / p95 m | p50 / p95 m".
+    """
+    path = brisk_path(speed)
+    offset = np.array([0.0, 1.5 * k, 0.0])
+    cells = []
+    for step, solve in ((STEP_S, "floor"), (1.0 / CONTROL_HZ, "causal")):
+        t = np.arange(0.0, CHAIN_S + 1e-9, step)
+        poses = [path(float(x)) for x in t]
+        master = np.array([p for p, _ in poses])
+        yaws = np.array([y for _, y in poses])
+        if solve == "floor":
+            c, sn = np.cos(yaws), np.sin(yaws)
+            goal = master + np.stack([-sn * offset[1], c * offset[1], 0.0 * c], axis=1)
+            p50, p95, _ = floor(t, goal, yaws).percentiles(BRISK_FROM_S)
+        else:
+            p50, p95, _ = causal_floor(t, master, yaws, offset, accel_fade_s=math.inf).percentiles(
+                BRISK_FROM_S
+            )
+        cells.append(f"{p50:.3f} / {p95:.3f} m")
+    return " | ".join(cells)
+
+
 def brisk_chain(n: int = 5, speed: float = 0.5) -> list[str]:
     starts = [((0.0, 1.5 * (k + 1), 1.0), -math.pi / 2) for k in range(n)]
+    floors = [chain_floors(k + 1, speed) for k in range(n)]
     rows = []
     for law in OURS:
-        slaves = run([brisk_spec(law)] * n, starts, brisk_path(speed), 40.0, seed=3, **NOISE)
+        slaves = run([brisk_spec(law)] * n, starts, brisk_path(speed), CHAIN_S, seed=3, **NOISE)
         rows += [
             f"| {law} | {k + 1} | {percentiles(s.trace, BRISK_FROM_S)[0]:.3f} m "
-            f"| {percentiles(s.trace, BRISK_FROM_S)[1]:.3f} m |"
+            f"| {percentiles(s.trace, BRISK_FROM_S)[1]:.3f} m | {floors[k]} |"
             for k, s in enumerate(slaves)
         ]
     return rows
@@ -512,10 +543,13 @@ def offline_section(seeds: int) -> str:
             "A chain of five behind the brisk master at S = 0.5 (each 1.5 m to the left of "
             "the one before), our laws, \\|T\\| of each slave to its own master from "
             f"{BRISK_FROM_S:g} s on (a turn of the pointer swings the far slaves round a radius "
-            "of up to 7.5 m):",
+            "of up to 7.5 m). *Floor* and *causal floor* (held acceleration) of each slave's "
+            "goal as if every drone before it were on its own (1.5 m × its place to the "
+            "pointer's left, turning with it: slave 5's moves at up to 5 m/s): the goal "
+            "of the last slave's error within twice the first's is below the floor:",
             "",
-            "| law | slave | p50 | p95 |",
-            "|---|---|---|---|",
+            "| law | slave | p50 | p95 | floor p50 / p95 | causal floor p50 / p95 |",
+            "|---|---|---|---|---|---|",
             *brisk_chain(),
         ]
     )
