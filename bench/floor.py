@@ -38,6 +38,14 @@ The percentiles the bench reports come from this least-squares optimum; it
 minimises the mean square, so its p95 is not a strict lower bound on every
 law's p95, but no law on this airframe gets far below it.
 
+**The causal floor** (:func:`causal_floor`) takes the preview away: the same
+problem re-solved at every control step over a finite horizon, from the
+slave's exact state, knowing the master's true poses up to now only and
+extrapolating them (constant velocity and turn rate, or acceleration too). It
+is what a law with a perfect model, perfect state and no noise would reach
+with that prediction; a law's gap to it is the law's, its gap to the floor
+the prediction's.
+
 Pure numpy: arrays in, arrays out.
 """
 
