@@ -44,7 +44,8 @@ slave's exact state, knowing the master's true poses up to now only and
 extrapolating them (constant velocity and turn rate, or acceleration too). It
 is what a law with a perfect model, perfect state and no noise would reach
 with that prediction; a law's gap to it is the law's, its gap to the floor
-the prediction's.
+the prediction's. Like the floor's, its percentiles are not a strict bound: a
+law that predicts differently may beat it on a stretch.
 
 Pure numpy: arrays in, arrays out.
 """
