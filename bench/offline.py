@@ -287,7 +287,9 @@ def run(
     rng = random.Random(seed)
     slaves: list[Slave] = []
     for k, (spec, (pos, yaw)) in enumerate(zip(specs, starts, strict=True)):
-        tracker = FormationTracker(spec, control, Airframe(), "+y", law=laws[k] if laws else None)
+        tracker = FormationTracker(
+            spec, control, Airframe(), "+y", law=laws[k] if laws else None, master_is_drone=k > 0
+        )
         plant = SimPlant(pos, yaw, dynamics, np.random.default_rng([seed, k]), move_bias_mps2)
         slaves.append(Slave(plant, tracker, None if k == 0 else k - 1))
     frame_dt = 1.0 / mocap_hz

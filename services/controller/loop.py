@@ -265,7 +265,11 @@ class Controller:
             return
         master = current.spec.master
         self._tracker = FormationTracker(
-            current.spec, self.control, self.airframe, self.config.segment_axis
+            current.spec,
+            self.control,
+            self.airframe,
+            self.config.segment_axis,
+            master_is_drone=master in self._drones,
         )
         self._master = PoseWatch(master, now)
         stored = self._board.get(master)

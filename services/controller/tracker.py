@@ -40,6 +40,26 @@ MAX_STEP_S = 0.5
 #: acceleration at the newest pose, no lag for a steadily accelerating master;
 #: the longer window keeps the mocap noise out of the acceleration).
 MASTER_WINDOW = VelocityParams(window_s=0.25)
+#: m/s: a drone master's motion (its slave's goal's speed) is fed forward not at all
+#: below the first speed, whole above the second, and in proportion between (a
+#: pointer's is always fed forward whole). A still drone's motion is its own small
+#: corrections and noise, and fed forward whole they grow down a chain: offline,
+#: behind a still master, a chain of 12 on the default law had |T| p95 0.006 m at the
+#: first slave and 0.88 m at the last, about twice as much at each link; now 0.006 m
+#: and 0.020 m. A moving chain is fed forward as before (``bench.convergence``'s
+#: chains: the sine chain's last slave 0.043 / 0.097 m mean / max against 0.043 /
+#: 0.109, the brisk chain's the same). Half of the motion at every speed also held
+#: the still chain, but left the sine chain's second slave 0.112 m behind.
+DRONE_MASTER_STILL_MPS = 0.02
+DRONE_MASTER_MOVING_MPS = 0.06
+
+
+def drone_share(speed_mps: float) -> float:
+    """The share of a drone master's motion fed forward when its slave's goal moves at
+    ``speed_mps`` (m/s, horizontal): 0 below ``DRONE_MASTER_STILL_MPS``, 1 above
+    ``DRONE_MASTER_MOVING_MPS``."""
+    lo, hi = DRONE_MASTER_STILL_MPS, DRONE_MASTER_MOVING_MPS
+    return min(1.0, max(0.0, (speed_mps - lo) / (hi - lo)))
 
 
 def tolerance_of(spec: FormationSpec) -> Tolerance:
@@ -112,6 +132,8 @@ class FormationTracker:
         airframe: the slave's airframe (``Fleet.airframe``), for the default law.
         segment_axis: the slave's body axis along q1 -> q2.
         law: a law instance to use instead of the spec's (for tuning).
+        master_is_drone: the master is another drone (a chain), not a pointer: its
+            motion is fed forward by :func:`drone_share`.
     """
 
     def __init__(
@@ -121,8 +143,10 @@ class FormationTracker:
         airframe: Airframe,
         segment_axis: SegmentAxis = "+y",
         law: ControlLaw | None = None,
+        master_is_drone: bool = False,
     ) -> None:
         self.spec = spec
+        self.master_is_drone = master_is_drone
         self.shape = spec.geometry
         self.tolerance = tolerance_of(spec)
         self.segment_axis = segment_axis
@@ -158,7 +182,8 @@ class FormationTracker:
         The goal is fixed in the master's frame at r from the master's midpoint, so it
         moves at ``v + ω × r`` and accelerates at ``a + α × r - ω² r`` (``v``, ``a``
         the midpoint's, ``ω``, ``α`` the heading's rate and angular acceleration,
-        all from a parabola fitted to the master's recent poses).
+        all from a parabola fitted to the master's recent poses), both scaled by
+        :func:`drone_share` when the master is a drone.
         """
         (vx, vy, vz), (ax, ay, az) = (x.tolist() for x in self._master_mid.motion())
         w, alpha = self._heading.motion()
@@ -166,8 +191,12 @@ class FormationTracker:
         (gx1, gy1, _), (gx2, gy2, _) = error.goal.tolist()
         rx = (gx1 + gx2) / 2 - (x1 + x2) / 2
         ry = (gy1 + gy2) / 2 - (y1 + y2) / 2
-        velocity = np.array((vx - w * ry, vy + w * rx, vz))
-        acceleration = np.array((ax - alpha * ry - w * w * rx, ay + alpha * rx - w * w * ry, az))
+        gvx, gvy = vx - w * ry, vy + w * rx
+        k = drone_share(math.hypot(gvx, gvy)) if self.master_is_drone else 1.0
+        velocity = np.array((gvx, gvy, vz)) * k
+        acceleration = (
+            np.array((ax - alpha * ry - w * w * rx, ay + alpha * rx - w * w * ry, az)) * k
+        )
         return velocity, acceleration, w, np.array((rx, ry, 0.0))
 
     def step(self, own: BodyPose, master: BodyPose) -> TrackResult:
