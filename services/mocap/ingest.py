@@ -69,6 +69,9 @@ class Ingestor:
         self._lock = threading.Lock()
         self.frames = 0
         self.dropped_frames = 0
+        #: Frames counted missed since the last normal interval: a bunch that follows
+        #: gives them back (see ``_count``).
+        self._late = 0
         self.unknown: set[str] = set()
         self._last_recv_ns: int | None = None
         self._intervals: deque[float] = deque(maxlen=WINDOW)
@@ -119,13 +122,29 @@ class Ingestor:
             return frame
 
     def _count(self, recv_ns: int) -> None:
+        """Count a frame, and the frames a gap before it says were missed.
+
+        A gap of k periods counts k - 1 frames missed. Frames that then come less
+        than half a period apart were late, not lost (a bunch: the source, or the
+        host, stalled and caught up): each gives one of those back, until a frame
+        comes at the normal interval. Counted from gaps alone, a loaded host with
+        every frame arriving showed hundreds "dropped" a minute.
+        """
         self.frames += 1
         if self._last_recv_ns is not None:
             gap = (recv_ns - self._last_recv_ns) / 1e9
             self._intervals.append(gap)
-            missed = round(gap * self.rate_hz) - 1
+            periods = gap * self.rate_hz
+            missed = round(periods) - 1
             if missed > 0:
                 self.dropped_frames += missed
+                self._late += missed
+            elif periods < 0.5:
+                if self._late > 0:
+                    self.dropped_frames -= 1
+                    self._late -= 1
+            else:
+                self._late = 0
         self._last_recv_ns = recv_ns
 
     def tick(self, now_ns: int) -> list[bytes]:

@@ -20,7 +20,9 @@ class MocapStatus(Message):
     rate_hz: float = Field(ge=0, description="frames per second over the last window")
     jitter_ms: float = Field(ge=0, description="std. dev. of the frame interval, last window, ms")
     dropped_frames: int = Field(
-        ge=0, description="frames missed since start, estimated from gaps past 1/rate_hz"
+        ge=0,
+        description="frames missed since start, estimated from gaps past 1/rate_hz, less "
+        "the late ones that then came bunched",
     )
     nonfinite: int = Field(ge=0, description="body readings dropped for NaN/inf, since start")
     jumps: int = Field(ge=0, description="body readings gated as jumps, since start")

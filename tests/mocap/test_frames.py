@@ -343,6 +343,18 @@ def test_status_counts_rate_jitter_and_estimated_drops() -> None:
     assert not ing.status(t + 10**9).connected
 
 
+def test_late_frames_that_come_bunched_are_not_counted_dropped() -> None:
+    """A stall then a catch-up delivered every frame: nothing dropped. A real gap stays."""
+    ing, _, _ = make_ingestor(rate_hz=100.0)
+    q = (0.0, 0.0, 0.0, 1.0)
+    ms = 1_000_000
+    # 0..20 ms on time; 30, 40 and 50 ms held up and delivered at 51, 52, 53 ms; then on
+    # time again; then 110 and 120 ms really lost.
+    for t in [0, 10, 20, 51, 52, 53, 60, 70, 80, 90, 100, 130, 140]:
+        ing.ingest({"Drone1": ((0.0, 1.0, 0.0), q)}, t * ms)
+    assert ing.status(140 * ms).dropped_frames == 2
+
+
 def test_tick_marks_everything_stale_when_frames_stop() -> None:
     ing, poses, _ = make_ingestor()
     ing.ingest({"Drone1": ((0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 1.0))}, 0)
