@@ -40,24 +40,28 @@ MAX_STEP_S = 0.5
 #: acceleration at the newest pose, no lag for a steadily accelerating master;
 #: the longer window keeps the mocap noise out of the acceleration).
 MASTER_WINDOW = VelocityParams(window_s=0.25)
-#: m/s: a drone master's motion (its slave's goal's speed) is fed forward not at all
-#: below the first speed, whole above the second, and in proportion between (a
-#: pointer's is always fed forward whole). A still drone's motion is its own small
-#: corrections and noise, and fed forward whole they grow down a chain: offline,
-#: behind a still master, a chain of 12 on the default law had |T| p95 0.006 m at the
-#: first slave and 0.88 m at the last, about twice as much at each link; now 0.006 m
-#: and 0.020 m. A moving chain is fed forward as before (``bench.convergence``'s
-#: chains: the sine chain's last slave 0.043 / 0.097 m mean / max against 0.043 /
-#: 0.109, the brisk chain's the same). Half of the motion at every speed also held
-#: the still chain, but left the sine chain's second slave 0.112 m behind.
-DRONE_MASTER_STILL_MPS = 0.02
-DRONE_MASTER_MOVING_MPS = 0.06
+#: m/s: a drone master's motion is fed forward not at all while its slave's goal's
+#: speed, smoothed over ``DRONE_MASTER_SPEED_TAU_S``, is below the first speed, whole
+#: above the second, and in proportion between (a pointer's is always fed forward
+#: whole). A still drone's motion is its own small corrections and noise, and fed
+#: forward whole they grow down a chain: offline, behind a still master, a chain of 12
+#: on the default law had |T| p95 0.006 m at the first slave and 0.88 m at the last,
+#: about twice as much at each link. With the smoothed gate the last is 0.021 m, and
+#: still 0.022 m with 4 ms of stamp jitter (a loaded host's) or 0.024 m with 2 mm of
+#: marker noise; gated on the unsmoothed speed it held only without them (0.70 m with
+#: the jitter). Moving chains are fed forward as before (``bench.convergence``'s sine
+#: chain: the last slave 0.043 / 0.109 m mean / max, 0.043 / 0.110 before the gate;
+#: its brisk chain the same).
+DRONE_MASTER_STILL_MPS = 0.03
+DRONE_MASTER_MOVING_MPS = 0.08
+#: s, the time constant of the drone master's smoothed speed.
+DRONE_MASTER_SPEED_TAU_S = 1.0
 
 
 def drone_share(speed_mps: float) -> float:
     """The share of a drone master's motion fed forward when its slave's goal moves at
-    ``speed_mps`` (m/s, horizontal): 0 below ``DRONE_MASTER_STILL_MPS``, 1 above
-    ``DRONE_MASTER_MOVING_MPS``."""
+    ``speed_mps`` (m/s, horizontal, smoothed): 0 below ``DRONE_MASTER_STILL_MPS``, 1
+    above ``DRONE_MASTER_MOVING_MPS``."""
     lo, hi = DRONE_MASTER_STILL_MPS, DRONE_MASTER_MOVING_MPS
     return min(1.0, max(0.0, (speed_mps - lo) / (hi - lo)))
 
@@ -147,6 +151,8 @@ class FormationTracker:
     ) -> None:
         self.spec = spec
         self.master_is_drone = master_is_drone
+        #: A drone master's goal speed, m/s, smoothed, and the stamp it is at (ns).
+        self._goal_speed: tuple[float, int] | None = None
         self.shape = spec.geometry
         self.tolerance = tolerance_of(spec)
         self.segment_axis = segment_axis
@@ -183,7 +189,7 @@ class FormationTracker:
         moves at ``v + ω × r`` and accelerates at ``a + α × r - ω² r`` (``v``, ``a``
         the midpoint's, ``ω``, ``α`` the heading's rate and angular acceleration,
         all from a parabola fitted to the master's recent poses), both scaled by
-        :func:`drone_share` when the master is a drone.
+        :func:`drone_share` of their smoothed speed when the master is a drone.
         """
         (vx, vy, vz), (ax, ay, az) = (x.tolist() for x in self._master_mid.motion())
         w, alpha = self._heading.motion()
@@ -192,12 +198,29 @@ class FormationTracker:
         rx = (gx1 + gx2) / 2 - (x1 + x2) / 2
         ry = (gy1 + gy2) / 2 - (y1 + y2) / 2
         gvx, gvy = vx - w * ry, vy + w * rx
-        k = drone_share(math.hypot(gvx, gvy)) if self.master_is_drone else 1.0
+        k = (
+            self._drone_share(math.hypot(gvx, gvy), master.stamp_ns)
+            if self.master_is_drone
+            else 1.0
+        )
         velocity = np.array((gvx, gvy, vz)) * k
         acceleration = (
             np.array((ax - alpha * ry - w * w * rx, ay + alpha * rx - w * w * ry, az)) * k
         )
         return velocity, acceleration, w, np.array((rx, ry, 0.0))
+
+    def _drone_share(self, speed_mps: float, stamp_ns: int) -> float:
+        """:func:`drone_share` of the goal's speed smoothed over ``DRONE_MASTER_SPEED_TAU_S``."""
+        if self._goal_speed is None:
+            smoothed = speed_mps
+        else:
+            before, then = self._goal_speed
+            dt = max(0.0, (stamp_ns - then) * 1e-9)
+            smoothed = before + (1.0 - math.exp(-dt / DRONE_MASTER_SPEED_TAU_S)) * (
+                speed_mps - before
+            )
+        self._goal_speed = (smoothed, stamp_ns)
+        return drone_share(smoothed)
 
     def step(self, own: BodyPose, master: BodyPose) -> TrackResult:
         """The command for the latest poses (raises GeometryError if degenerate)."""

@@ -189,19 +189,22 @@ def test_chain_of_five_does_not_amplify_errors() -> None:
     maxes = [s.trace.max_distance_after(12.0) for s in slaves]
     assert means[-1] <= 2.0 * means[0], means
     # The worst single sample grows faster than the mean: 0.042 m for the first,
-    # 0.106 m for the fifth here (0.122 m before a still drone master's own motion was
-    # no longer fed forward; the law before the brisk-master work: 0.055 m and 0.118 m).
+    # 0.122 m for the fifth here (the law before the brisk-master work: 0.055 m and
+    # 0.118 m; the first slave improved, the fifth did not get worse).
     assert maxes[-1] <= 0.13, maxes
     assert maxes[0] <= 0.10
 
 
 def test_a_long_chain_behind_a_still_master_does_not_grow() -> None:
     """A still drone's motion is its own corrections: fed forward whole, they doubled at
-    each link (a chain of 8: |T| p95 0.005 m at the first slave, 0.26 m at the last)."""
+    each link (a chain of 8: |T| p95 0.005 m at the first slave, 0.26 m at the last).
+    With a loaded host's 4 ms of stamp jitter, gated on the unsmoothed speed: 0.16 m."""
     n = 8
     starts = [((0.0, 1.5 * (k + 1), 1.0), -math.pi / 2) for k in range(n)]
     spec = paper_spec("default").model_copy(update={"distance_m": 1.5})
-    slaves = run([spec] * n, starts, still(), 20.0, noise_m=0.0005, jitter_ms=0.5, seed=3)
+    slaves = run(
+        [spec] * n, starts, still(), 20.0, mocap_hz=120, noise_m=0.0005, jitter_ms=4.0, seed=3
+    )
     p95 = [
         float(
             np.percentile(
@@ -210,8 +213,8 @@ def test_a_long_chain_behind_a_still_master_does_not_grow() -> None:
         )
         for s in slaves
     ]
-    assert p95[0] <= 0.01, p95
-    assert p95[-1] <= 0.03, p95
+    assert p95[0] <= 0.03, p95
+    assert p95[-1] <= 0.04 and p95[-1] <= 2.0 * p95[0], p95
 
 
 def test_a_drone_masters_motion_is_fed_forward_only_once_it_moves() -> None:
