@@ -139,10 +139,9 @@ class Ingestor:
             if missed > 0:
                 self.dropped_frames += missed
                 self._late += missed
-            elif periods < 0.5:
-                if self._late > 0:
-                    self.dropped_frames -= 1
-                    self._late -= 1
+            elif periods < 0.5 and self._late > 0:
+                self.dropped_frames -= 1
+                self._late -= 1
             else:
                 self._late = 0
         self._last_recv_ns = recv_ns

@@ -431,26 +431,27 @@ class FlightRecorder:
             part.messages += 1
             self.stats.derived[extra.topic] += 1
         if route.frame:
-            body_pose = self.keys.body_pose
-            heard = self._heard_poses
-            seq = _FRAME_SEQ.search(payload) if heard else None
-            for body, pose in frame_poses(payload):
-                if _BODY_ID.fullmatch(body):
-                    self._framed_until_ns = log_time_ns + FRAMED_NS
-                    pose_key = body_pose(body)
-                    if heard and seq is not None:
-                        before = heard.pop(pose_key, None)
-                        if (
-                            before is not None
-                            and before[0] == int(seq.group(1))
-                            and 0 <= log_time_ns - before[1] < FRAMED_NS
-                        ):
-                            self.stats.in_frames += 1
-                            continue
-                    self._write(pose_key, pose, log_time_ns, None, True)
-            if heard and self._framed_until_ns > log_time_ns:
-                heard.clear()  # frames come: no pose is heard on its key any more
+            self._write_frame_poses(payload, log_time_ns)
         return True
+
+    def _write_frame_poses(self, frame: bytes, log_time_ns: int) -> None:
+        """Each body of a MocapFrame payload on its own pose key, at the frame's log time,
+        but a pose of this same frame already written as heard on its key."""
+        heard = self._heard_poses
+        found = _FRAME_SEQ.search(frame) if heard else None
+        seq = int(found.group(1)) if found is not None else None
+        for body, pose in frame_poses(frame):
+            if not _BODY_ID.fullmatch(body):
+                continue
+            self._framed_until_ns = log_time_ns + FRAMED_NS
+            key = self.keys.body_pose(body)
+            before = heard.pop(key, None) if heard else None
+            if before is not None and before[0] == seq and 0 <= log_time_ns - before[1] < FRAMED_NS:
+                self.stats.in_frames += 1
+                continue
+            self._write(key, pose, log_time_ns, None, True)
+        if self._framed_until_ns > log_time_ns:
+            heard.clear()  # frames come: no pose is heard on its key any more
 
     def _route(self, key: str) -> _Route:
         model = model_for_key(key, self.keys)

@@ -46,3 +46,34 @@ def test_subject_names_the_drone_or_body_of_a_key() -> None:
     assert keys.subject(keys.body_pose("pointer"), "drones") is None
     assert keys.subject("other/drones/d7/cmd", "drones") is None
     assert keys.subject(keys.mocap_frame(), "mocap") == "frame"
+
+
+def test_every_key_but_the_body_poses_is_matched_once() -> None:
+    """What the recorder hears by default: each key of Keys (and a lab's own short key)
+    by exactly one expression, so no sample comes twice; a body's pose by none."""
+    import inspect
+
+    import zenoh
+
+    from shared.keys import FAMILIES
+
+    keys = Keys("lab")
+    exprs = [zenoh.KeyExpr(e) for e in keys.all_but_body_poses()]
+    named = {
+        name: getattr(keys, name)()
+        for name, fn in inspect.getmembers(Keys, inspect.isfunction)
+        if not name.startswith("_")
+        and all(
+            p.default is not p.empty or p.name == "self"
+            for p in inspect.signature(fn).parameters.values()
+        )
+        and name not in ("all", "all_but_body_poses", "alive_all")
+    }
+    for name, key in named.items():
+        family = keys.relative(key).split("/")[0]  # type: ignore[union-attr]
+        assert family in FAMILIES, (name, key)
+        concrete = key.replace("*", "x")
+        hits = [e for e in exprs if e.intersects(zenoh.KeyExpr(concrete))]
+        assert len(hits) == (0 if name == "body_pose" else 1), (name, concrete, hits)
+    for other in ("lab/lab/notes", "lab/x", "lab/drones/d1/formation/status"):
+        assert sum(e.intersects(zenoh.KeyExpr(other)) for e in exprs) == 1, other
