@@ -70,7 +70,7 @@ def test_every_key_but_the_body_poses_is_matched_once() -> None:
         and name not in ("all", "all_but_body_poses", "alive_all")
     }
     for name, key in named.items():
-        family = keys.relative(key).split("/")[0]  # type: ignore[union-attr]
+        family = str(keys.relative(key)).split("/")[0]
         assert family in FAMILIES, (name, key)
         concrete = key.replace("*", "x")
         hits = [e for e in exprs if e.intersects(zenoh.KeyExpr(concrete))]
